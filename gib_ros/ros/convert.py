@@ -1,0 +1,114 @@
+"""Message conversion between the core's Simulator and the ROS interface.
+
+The dict/array helpers are plain Python; the two ``*_image`` helpers import sensor_msgs
+lazily, so the module imports without ROS.
+
+Conventions (REP 118, grid_map): gib/height_field is a 32FC1 little-endian image in metres,
+one image row per grid row, row 0 = smallest y, column 0 = smallest x, NaN outside the
+container.
+"""
+import json
+
+import numpy as np
+
+ENCODING = '32FC1'
+
+
+def height_field_array(sim):
+    """float32 (ny, nx) copy of the heights, NaN where the cell centre is outside."""
+    a = np.asarray(sim.heights, dtype='<f4').copy()
+    a[~np.asarray(sim.container.mask, dtype=bool)] = np.nan
+    return a
+
+
+def heights_to_image(heights, stamp=None, frame_id='container'):
+    """sensor_msgs/Image (32FC1, little-endian) from a (rows, cols) array, NaN kept."""
+    from sensor_msgs.msg import Image
+    a = np.ascontiguousarray(heights, dtype='<f4')
+    msg = Image()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = int(a.shape[0]), int(a.shape[1])
+    msg.encoding = ENCODING
+    msg.is_bigendian = 0
+    msg.step = 4 * msg.width
+    msg.data = a.tobytes()
+    return msg
+
+
+def image_to_heights(msg):
+    """(rows, cols) float32 array from a 32FC1 sensor_msgs/Image (either byte order)."""
+    if msg.encoding != ENCODING:
+        raise ValueError('expected encoding %s, got %r' % (ENCODING, msg.encoding))
+    dtype = np.dtype('>f4' if msg.is_bigendian else '<f4')
+    rows = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(msg.height, msg.step)
+    return rows[:, :4 * msg.width].copy().view(dtype).reshape(msg.height, msg.width)
+
+
+def field_volume(heights, resolution):
+    """m^3 in a height field with NaN outside: sum of the finite cells * resolution^2."""
+    return float(np.nansum(np.asarray(heights, dtype=float)) * resolution * resolution)
+
+
+def grid_info_dict(sim, frame_id):
+    """The gib/grid_info payload: the geometry a consumer of gib/height_field needs."""
+    c = sim.container
+    m = sim.material
+    return {
+        'frame_id': frame_id,
+        'encoding': ENCODING,
+        'resolution': float(c.resolution),
+        'width': int(c.nx),
+        'height': int(c.ny),
+        'origin': [float(c.origin[0]), float(c.origin[1])],
+        'polygon': [[float(x), float(y)] for x, y in np.asarray(c.vertices, dtype=float)],
+        'wall_height': float(c.wall_height),
+        'n_cells': int(c.n_cells),
+        'material': {'name': m.name, 'angle_of_repose_deg': float(m.angle_of_repose_deg)},
+        'collapse_model': sim.collapse_model,
+        'initial_volume': float(sim.initial_volume),
+    }
+
+
+def _plain(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def collapse_event_dict(event, event_id, stamp_s):
+    """gib/collapse_events payload for a core CollapseEvent."""
+    d = {k: _plain(v) for k, v in event.to_dict().items()}
+    d.setdefault('kind', 'collapse')
+    d['id'] = int(event_id)
+    d['stamp'] = float(stamp_s)
+    return d
+
+
+def spill_event_dict(volume, total_spilled, model, event_id, stamp_s):
+    """gib/collapse_events payload for a step that spilled material over the wall.
+
+    The core reports only the volume, so x, y, apex_height, radius and ratio are null and
+    steps is 1 (the one simulation step it covers); total_spilled is the m^3 spilled since
+    the last reset.
+    """
+    return {'kind': 'spill', 'id': int(event_id), 'stamp': float(stamp_s),
+            'x': None, 'y': None, 'apex_height': None, 'radius': None, 'ratio': None,
+            'volume': float(volume), 'steps': 1, 'model': model,
+            'total_spilled': float(total_spilled)}
+
+
+def _finite_or_none(v):
+    if isinstance(v, float) and not np.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _finite_or_none(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite_or_none(x) for x in v]
+    return _plain(v)
+
+
+def to_json(d):
+    """Strict JSON (a NaN or infinity becomes null)."""
+    return json.dumps(_finite_or_none(d), allow_nan=False, separators=(',', ':'))

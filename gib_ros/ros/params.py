@@ -1,0 +1,190 @@
+"""Parameters of the gib_simulator node: one table, used to declare them (with ranges and
+descriptions), to document them, and to turn their values into a core scene dict.
+
+Plain Python (no rclpy), so tests and the bench can use it directly.
+"""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    default: object
+    description: str
+    range: tuple = None          # (lo, hi) inclusive, for float and int parameters
+    choices: tuple = ()          # allowed strings
+    read_only: bool = False
+    scene: bool = True           # does a change rebuild the simulator?
+    extra: dict = field(default_factory=dict)
+
+
+# Default vertices: used only when container.shape is 'polygon' (a 24 cm square pan).
+_SQUARE = [-0.12, -0.12, 0.12, -0.12, 0.12, 0.12, -0.12, 0.12]
+
+SIMULATOR_PARAMS = (
+    Spec('rate_hz', 60.0, 'Simulation steps per second (dt = 1 / rate_hz).',
+         range=(1.0, 1000.0), scene=False),
+    Spec('keepalive_s', 1.0, 'The height field is published when it changed or the pose '
+         'changed, and at least every keepalive_s seconds.', range=(0.01, 3600.0),
+         scene=False),
+    Spec('frame_id', 'container', 'header.frame_id of gib/height_field and of gib/grid_info.',
+         scene=False),
+    Spec('step_on_pose', False, 'Step once as soon as each pose arrives (latency '
+         'benchmarks), in addition to the timer.', read_only=True, scene=False),
+    Spec('container.shape', 'circle', "Container bottom: 'circle' (a regular polygon of "
+         "container.sides sides) or 'polygon' (container.vertices).",
+         choices=('circle', 'polygon')),
+    Spec('container.radius', 0.13, 'Circle radius, m.', range=(0.005, 5.0)),
+    Spec('container.sides', 64, 'Sides of the regular polygon approximating the circle.',
+         range=(3, 4096)),
+    Spec('container.vertices', list(_SQUARE), 'Convex polygon (shape polygon), flat list '
+         '[x0, y0, x1, y1, ...] in m, at least 3 vertices; write floats (0.0, not 0).'),
+    Spec('container.wall_height', 0.04, 'Side wall height, m; material above it spills.',
+         range=(0.001, 2.0)),
+    Spec('resolution', 0.013, 'Grid cell size, m.', range=(0.0005, 1.0)),
+    Spec('material', 'fried_rice', 'Material preset name (config/materials.yaml).'),
+    Spec('collapse_model', 'ts', "Collapse model: 'ts' (paper section III) or 'local' "
+         "(section II.C).", choices=('ts', 'local')),
+    Spec('initial_heights', '', "Path of a .npy float array (rows, cols) of heights in m "
+         "(rows along y, row 0 = smallest y), or '' for the default scene (a skillet of "
+         "fried rice)."),
+)
+SPECS = {s.name: s for s in SIMULATOR_PARAMS}
+
+
+def defaults():
+    return {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
+            for s in SIMULATOR_PARAMS}
+
+
+class ParamError(ValueError):
+    """A parameter value that cannot be used; ``name`` is the parameter."""
+
+    def __init__(self, name, reason):
+        super().__init__('parameter %r: %s' % (name, reason))
+        self.name = name
+        self.reason = reason
+
+
+def coerce(name, value, spec=None):
+    """Cast a value to the declared type (an int for a float parameter, a tuple ...)."""
+    spec = spec if spec is not None else SPECS.get(name)
+    if spec is None:
+        return value
+    if isinstance(spec.default, bool):
+        return bool(value)
+    if isinstance(spec.default, float) and isinstance(value, int):
+        return float(value)
+    if isinstance(spec.default, list):
+        return [float(v) for v in value]
+    return value
+
+
+def check(values):
+    """Validate what the parameter table alone can (ranges, choices, shapes). Raises ParamError."""
+    for name, value in values.items():
+        spec = SPECS.get(name)
+        if spec is None:
+            continue
+        if spec.range is not None:
+            lo, hi = spec.range
+            if not lo <= value <= hi:
+                raise ParamError(name, 'must lie in [%g, %g], got %r' % (lo, hi, value))
+        if spec.choices and value not in spec.choices:
+            raise ParamError(name, 'must be one of %s, got %r'
+                             % (', '.join(spec.choices), value))
+    if not str(values.get('frame_id', 'x')).strip():
+        raise ParamError('frame_id', 'must not be empty')
+    if values.get('container.shape') == 'polygon':
+        v = values['container.vertices']
+        if len(v) % 2 or len(v) < 6:
+            raise ParamError('container.vertices', 'needs an even count >= 6 of numbers '
+                             '[x0, y0, x1, y1, ...], got %d' % len(v))
+
+
+def load_initial_heights(path):
+    """Load the .npy named by ``initial_heights`` (ParamError naming it on failure)."""
+    import numpy as np
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise ParamError('initial_heights', 'no such file: %s' % p)
+    try:
+        a = np.load(p, allow_pickle=False)
+    except Exception as exc:  # numpy raises several types for a bad file
+        raise ParamError('initial_heights', 'cannot read %s as .npy: %s' % (p, exc)) from None
+    if a.ndim != 2 or a.dtype.kind not in 'fiu':
+        raise ParamError('initial_heights', 'needs a 2-D numeric array (rows, cols), got '
+                         '%s %s' % (a.dtype, a.shape))
+    return a.astype(float)
+
+
+def scene_dict(values, heights=None):
+    """The core Scene.from_dict() input for these parameter values.
+
+    ``heights`` is the loaded ``initial_heights`` array (None: the core's default scene).
+    """
+    if values['container.shape'] == 'circle':
+        container = {'shape': 'circle', 'radius': float(values['container.radius']),
+                     'sides': int(values['container.sides'])}
+    else:
+        v = [float(c) for c in values['container.vertices']]
+        container = {'shape': 'polygon', 'vertices': [[v[i], v[i + 1]]
+                                                      for i in range(0, len(v), 2)]}
+    d = {'container': container,
+         'wall_height': float(values['container.wall_height']),
+         'resolution': float(values['resolution']),
+         'material': values['material'],
+         'collapse_model': values['collapse_model']}
+    if heights is not None:
+        d['initial'] = {'heights': heights}
+    return d
+
+
+def guess_param(message):
+    """The parameter a core SceneError message most likely concerns (for the reason)."""
+    text = message.lower()
+    for key, name in (('initial', 'initial_heights'), ('wall', 'container.wall_height'),
+                      ('height', 'initial_heights'), ('vert', 'container.vertices'), ('convex', 'container.vertices'),
+                      ('polygon', 'container.vertices'), ('radius', 'container.radius'),
+                      ('sides', 'container.sides'),
+                      ('resolution', 'resolution'), ('material', 'material'),
+                      ('preset', 'material'), ('collapse', 'collapse_model'),
+                      ('model', 'collapse_model')):
+        if key in text:
+            return name
+    return 'scene'
+
+
+BRIDGE_PARAMS = (
+    Spec('source', 'stdin', "Where tilts come from: 'stdin' (lines of 'roll pitch' in deg or "
+         "'ax ay az') or 'imu' (sensor_msgs/Imu on imu/data).", choices=('stdin', 'imu'),
+         read_only=True),
+    Spec('rate_hz', 30.0, 'container/pose messages per second.', range=(0.5, 1000.0)),
+    Spec('max_tilt_deg', 60.0, 'Largest tilt published (angle between the container normal '
+         'and the vertical); larger ones are clamped keeping their direction.',
+         range=(0.0, 90.0)),
+    Spec('frame_id', 'world', 'header.frame_id of container/pose (the z-up world frame).'),
+    Spec('line_period_s', 0.1, 'stdin pace: after each data line wait this long before '
+         'reading the next, so a piped file plays back in time.', range=(0.0, 3600.0)),
+    Spec('imu.lowpass_alpha', 0.3, 'Low-pass weight of a new accepted Imu reading '
+         '(1 = no filtering).', range=(0.001, 1.0)),
+    Spec('imu.tolerance', 0.15, 'Readings whose |a| is off 1 g by more than this fraction '
+         'are shaking and rejected.', range=(0.001, 10.0)),
+    Spec('imu.axis_signs', [1.0, 1.0, 1.0], 'Sign applied to each accelerometer axis (x, y, '
+         'z), each +1 or -1: Wiimote libraries disagree.'),
+    Spec('imu.gravity', 9.80665, 'Magnitude of 1 g in the Imu unit (m/s^2).',
+         range=(0.001, 1000.0)),
+)
+BRIDGE_SPECS = {s.name: s for s in BRIDGE_PARAMS}
+
+
+def check_bridge(values):
+    """Validate the bridge parameters (ParamError naming the culprit)."""
+    for name, value in values.items():
+        spec = BRIDGE_SPECS.get(name)
+        if spec is not None and spec.choices and value not in spec.choices:
+            raise ParamError(name, 'must be one of %s, got %r' % (', '.join(spec.choices), value))
+    signs = list(values.get('imu.axis_signs', [1.0, 1.0, 1.0]))
+    if len(signs) != 3 or any(s not in (1.0, -1.0) for s in signs):
+        raise ParamError('imu.axis_signs', 'needs 3 values, each 1.0 or -1.0, got %r' % signs)

@@ -1,0 +1,231 @@
+"""gib_simulator: the ROS 2 node around gib_ros.core.Simulator (thin: messages <-> core calls).
+
+Interface (all names relative, so ``--ros-args -r __ns:=/skillet`` moves them):
+
+* sub ``container/pose`` geometry_msgs/PoseStamped: orientation of the container in a z-up
+  world (best-effort, depth 10; matches reliable publishers too). Level until the first one;
+  a NaN or zero quaternion is skipped with a throttled warning.
+* pub ``gib/height_field`` sensor_msgs/Image 32FC1 (reliable, keep_last 5): published after a
+  step that moved material or followed a new pose, and at least every ``keepalive_s``.
+* pub ``gib/grid_info`` std_msgs/String JSON (reliable, transient_local, keep_last 1).
+* pub ``gib/collapse_events`` std_msgs/String JSON, one per event (reliable, keep_last 200).
+* srv ``gib/reset`` std_srvs/Trigger: back to the initial heights.
+
+For benchmarks: :func:`make_simulator_node` builds the node from a dict of parameters, and
+:meth:`GibSimulatorNode.step_once` runs one step synchronously (or set ``step_on_pose``).
+"""
+import math
+import threading
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from gib_ros.core import Scene, SceneError, Simulator, gravity_from_quaternion
+
+from . import convert
+from .params import (SIMULATOR_PARAMS, SPECS, ParamError, check, coerce, guess_param,
+                     load_initial_heights, scene_dict)
+from .rosutil import declare_specs, overrides, run_node
+
+NODE_NAME = 'gib_simulator'
+LEVEL_GRAVITY = (0.0, 0.0, -1.0)
+
+QOS_POSE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.BEST_EFFORT)
+QOS_FIELD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                       reliability=ReliabilityPolicy.RELIABLE)
+QOS_GRID_INFO = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+
+def build_simulator(values):
+    """A core Simulator for these parameter values; ParamError naming the culprit."""
+    check(values)
+    heights = None
+    if values['initial_heights']:
+        heights = load_initial_heights(values['initial_heights'])
+    try:
+        return Simulator(Scene.from_dict(scene_dict(values, heights)))
+    except SceneError as exc:
+        raise ParamError(guess_param(str(exc)), str(exc)) from None
+
+
+def _same_grid(a, b):
+    ca, cb = a.container, b.container
+    return (ca.nx == cb.nx and ca.ny == cb.ny
+            and np.allclose(ca.origin, cb.origin) and np.array_equal(ca.mask, cb.mask))
+
+
+class GibSimulatorNode(Node):
+    """The simulator node. Raises ParamError (or an rclpy ParameterException) on bad params."""
+
+    def __init__(self, node_name=NODE_NAME, *, namespace=None, context=None,
+                 parameter_overrides=None):
+        super().__init__(node_name, namespace=namespace, context=context,
+                         parameter_overrides=parameter_overrides)
+        self._lock = threading.RLock()
+        self._values = declare_specs(self, SIMULATOR_PARAMS)
+        self._sim = build_simulator(self._values)
+        self._gravity = LEVEL_GRAVITY
+        self._pose_changed = True      # publish the first step
+        self._last_field_ns = None
+        self._event_id = 0
+        self.steps = 0                 # steps run since start (for tests and the bench)
+        self.bad_poses = 0             # poses skipped (NaN or zero quaternion)
+        self.last_result = None
+
+        self._field_pub = self.create_publisher(Image, 'gib/height_field', QOS_FIELD)
+        self._info_pub = self.create_publisher(String, 'gib/grid_info', QOS_GRID_INFO)
+        self._event_pub = self.create_publisher(String, 'gib/collapse_events', QOS_EVENTS)
+        self._pose_sub = self.create_subscription(PoseStamped, 'container/pose',
+                                                  self._on_pose, QOS_POSE)
+        self._reset_srv = self.create_service(Trigger, 'gib/reset', self._on_reset)
+        self._timer = None
+        self._start_timer()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.publish_grid_info()
+        self.get_logger().info(
+            'gib_simulator: %d x %d grid, %d cells, %s, model %s, %.0f Hz'
+            % (self._sim.container.nx, self._sim.container.ny, self._sim.container.n_cells,
+               self._sim.material.name, self._sim.collapse_model, self._values['rate_hz']))
+
+    # --- read-only views for tests and the bench -------------------------------------------
+    @property
+    def simulator(self):
+        return self._sim
+
+    @property
+    def gravity(self):
+        return self._gravity
+
+    @property
+    def values(self):
+        return dict(self._values)
+
+    # --- core calls ------------------------------------------------------------------------
+    def _start_timer(self):
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._timer = self.create_timer(1.0 / self._values['rate_hz'], self.step_once)
+
+    def step_once(self):
+        """Run one simulation step now and publish what it produced; returns the StepResult."""
+        with self._lock:
+            res = self._sim.step(gravity=self._gravity, dt=1.0 / self._values['rate_hz'])
+            self.steps += 1
+            self.last_result = res
+            now = self.get_clock().now()
+            stamp_s = now.nanoseconds * 1e-9
+            for ev in res.events:
+                self._publish_event(convert.collapse_event_dict(ev, self._event_id, stamp_s))
+            if res.spilled_volume > 0:
+                self._publish_event(convert.spill_event_dict(
+                    res.spilled_volume, self._sim.spilled, self._sim.collapse_model,
+                    self._event_id, stamp_s))
+            keepalive_ns = self._values['keepalive_s'] * 1e9
+            due = (self._last_field_ns is None
+                   or now.nanoseconds - self._last_field_ns >= keepalive_ns)
+            if res.moved or self._pose_changed or due:
+                self._publish_field(now)
+            return res
+
+    def _publish_event(self, d):
+        self._event_id += 1
+        self._event_pub.publish(String(data=convert.to_json(d)))
+
+    def _publish_field(self, now):
+        self._pose_changed = False
+        self._last_field_ns = now.nanoseconds
+        self._field_pub.publish(convert.heights_to_image(
+            convert.height_field_array(self._sim), now.to_msg(), self._values['frame_id']))
+
+    def publish_grid_info(self):
+        with self._lock:
+            d = convert.grid_info_dict(self._sim, self._values['frame_id'])
+        self._info_pub.publish(String(data=convert.to_json(d)))
+
+    # --- callbacks -------------------------------------------------------------------------
+    def _on_pose(self, msg):
+        q = msg.pose.orientation
+        try:
+            g = tuple(float(c) for c in gravity_from_quaternion(q.x, q.y, q.z, q.w))
+            if not all(math.isfinite(c) for c in g):
+                raise ValueError('non-finite gravity')
+        except ValueError as exc:
+            self.bad_poses += 1
+            self.get_logger().warning(
+                'skipping container/pose with unusable quaternion (%g, %g, %g, %g): %s'
+                % (q.x, q.y, q.z, q.w, exc), throttle_duration_sec=2.0)
+            return
+        with self._lock:
+            if g != self._gravity:
+                self._gravity = g
+                self._pose_changed = True
+        if self._values['step_on_pose']:
+            self.step_once()
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            self._sim.reset()
+            self._publish_field(self.get_clock().now())
+            response.success = True
+            response.message = 'reset: %.6g m^3 in the container' % self._sim.volume
+        return response
+
+    def _on_set_parameters(self, params):
+        values = dict(self._values)
+        for p in params:
+            if p.name in SPECS:
+                values[p.name] = coerce(p.name, p.value)
+        changed = [p.name for p in params
+                   if p.name in SPECS and values[p.name] != self._values[p.name]]
+        try:
+            check(values)
+            new_sim = None
+            if any(SPECS[n].scene for n in changed):
+                new_sim = build_simulator(values)
+        except ParamError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        with self._lock:
+            if new_sim is not None:
+                keep = ('initial_heights' not in changed and _same_grid(self._sim, new_sim))
+                if keep:
+                    try:
+                        new_sim.set_heights(self._sim.heights)
+                    except SceneError:
+                        pass
+                self._sim = new_sim
+                self._pose_changed = True
+            self._values = values
+            if 'rate_hz' in changed:
+                self._start_timer()
+        if new_sim is not None or 'frame_id' in changed:
+            self.publish_grid_info()
+        if changed:
+            self.get_logger().info('parameters changed: ' + ', '.join(changed))
+        return SetParametersResult(successful=True)
+
+
+def make_simulator_node(params=None, *, namespace=None, context=None, node_name=NODE_NAME):
+    """Build a GibSimulatorNode from a plain dict of parameter values, e.g.
+    ``make_simulator_node({'resolution': 0.0065, 'step_on_pose': True}, context=ctx)``.
+    Ints given for float parameters are cast. Raises ParamError on a bad value."""
+    return GibSimulatorNode(node_name, namespace=namespace, context=context,
+                            parameter_overrides=overrides(params, SPECS))
+
+
+def main(args=None):
+    return run_node(GibSimulatorNode, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
