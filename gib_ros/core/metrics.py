@@ -1,0 +1,219 @@
+"""Accuracy metrics for the settled shapes of the two models (paper §II.C and §III) against the
+reference (``gib_ros.core.reference``) and against the angle-of-repose physics (issue 4).
+
+Every metric is a plain function of arrays (heights in m, cell size in m), so it works on the
+core's Simulator, on the reference and on analytic shapes alike. Degrees at the interface.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import time
+
+import numpy as np
+
+from .reference import Grid, resample, settle, stencil_offsets, bottom_from_gravity
+
+__all__ = ["shape_error", "max_slope_deg", "volume_drift", "symmetry_error",
+           "potential_energy", "SettleRun", "settle_simulator", "reference_settled",
+           "error_against_reference", "STANDARD_GRAVITY"]
+
+STANDARD_GRAVITY = 9.80665  # m/s^2
+
+
+def shape_error(h, grid, h_ref, grid_ref) -> float:
+    """Settled-shape error: L1 height difference times cell area, normalised by volume.
+
+        error = sum over cells |h - R(h_ref)| * dx^2 / (sum h_ref * dx_ref^2)
+
+    on the grid of h (cell size dx = grid.resolution), where R is
+    ``reference.resample``: a conservative area-weighted remap of h_ref onto h's grid (exact
+    square-cell overlaps; volume that falls outside the mask at the rim is put back by a
+    uniform rescale), so R(h_ref) has h_ref's volume. grid and grid_ref are anything with
+    .mask, .resolution (m), .origin (m) (a core Container or a reference.Grid). If the two
+    grids are the same, R is the identity. Dimensionless; 0 = the same shape, 2 = disjoint.
+    """
+    g, gr = Grid.of(grid), Grid.of(grid_ref)
+    vol_ref = float(np.sum(np.where(gr.mask, h_ref, 0.0))) * gr.resolution ** 2
+    if vol_ref <= 0.0:
+        raise ValueError("the reference holds no volume")
+    same = (g.mask.shape == gr.mask.shape and math.isclose(g.resolution, gr.resolution)
+            and np.allclose(g.origin, gr.origin))
+    r = np.where(gr.mask, h_ref, 0.0) if same else resample(h_ref, gr, g)
+    diff = np.abs(np.where(g.mask, h, 0.0) - r)
+    return float(diff.sum()) * g.resolution ** 2 / vol_ref
+
+
+def max_slope_deg(h, mask, dx, b=None, stencil=8) -> float:
+    """Steepest settled slope (deg): the largest atan(|z_i - z_j| / d_ij) over pairs of
+    neighbouring cells that are both inside mask and not both empty, z = h + b (b the bottom
+    elevation in m, None for a level container) and d_ij the distance of the cell centres.
+    stencil=8: the 4 axis neighbours (d = dx) and the 4 diagonals (d = dx sqrt 2); 16 adds
+    the knight moves (d = dx sqrt 5). Compare with the angle of repose. 0 for no pairs.
+    """
+    h = np.asarray(h, dtype=float)
+    mask = np.asarray(mask, dtype=bool)
+    z = h if b is None else h + np.asarray(b, dtype=float)
+    ny, nx = h.shape
+    best = 0.0
+    for oy, ox, dist in stencil_offsets(stencil):
+        a = (slice(0, ny - oy), slice(max(0, -ox), nx - max(0, ox)))
+        c = (slice(oy, ny), slice(max(0, ox), nx - max(0, -ox)))
+        ok = mask[a] & mask[c] & ((h[a] > 0.0) | (h[c] > 0.0))
+        if ok.any():
+            best = max(best, float(np.max(np.abs(z[a] - z[c])[ok])) / (dist * dx))
+    return math.degrees(math.atan(best))
+
+
+def volume_drift(volume, initial_volume, spilled=0.0) -> float:
+    """Relative volume drift: (volume + spilled - initial_volume) / initial_volume, all m^3.
+    Spilled volume is counted as kept (it left through the rim, it was not lost)."""
+    if initial_volume <= 0.0:
+        raise ValueError("initial_volume must be > 0")
+    return (float(volume) + float(spilled) - float(initial_volume)) / float(initial_volume)
+
+
+def symmetry_error(h) -> float:
+    """Symmetry error of a pile centred on a symmetric grid: the largest of
+    max|h - mirror_x(h)|, max|h - mirror_y(h)| and (square arrays only) max|h - rot90(h)|,
+    as a fraction of max h. 0 for a perfectly symmetric shape (and for an empty one)."""
+    h = np.asarray(h, dtype=float)
+    top = float(h.max()) if h.size else 0.0
+    if top <= 0.0:
+        return 0.0
+    diffs = [np.abs(h - h[:, ::-1]).max(), np.abs(h - h[::-1, :]).max()]
+    if h.shape[0] == h.shape[1]:
+        diffs.append(np.abs(h - np.rot90(h)).max())
+    return float(max(diffs)) / top
+
+
+def potential_energy(h, dx, density, g=STANDARD_GRAVITY, b=None) -> float:
+    """Potential energy (J) of the GIB above the bottom: sum over cells of
+    rho g h^2 / 2 * dx^2 on a level container, and rho g ((h + b)^2 - b^2) / 2 * dx^2 with a
+    bottom elevation b (m), i.e. the energy of columns from b to h + b. density rho in
+    kg/m^3, g in m/s^2, h and dx in m. Issue 4: on a level container it must never rise."""
+    h = np.asarray(h, dtype=float)
+    if b is None:
+        e = h * h
+    else:
+        b = np.asarray(b, dtype=float)
+        e = (h + b) ** 2 - b * b
+    return 0.5 * float(density) * float(g) * float(e.sum()) * dx * dx
+
+
+@dataclass
+class SettleRun:
+    """Result of settle_simulator: frames stepped, wall time (s), settled (bool), and the
+    frames per second of wall time while stepping (steps_per_s)."""
+    frames: int
+    seconds: float
+    settled: bool
+    steps_per_s: float
+
+
+def settle_simulator(sim, gravity=(0.0, 0.0, -1.0), dt=1.0 / 60.0, k=3, max_frames=3000,
+                     max_seconds=None) -> SettleRun:
+    """Frames and wall time to settle: step ``sim`` (a core Simulator) with fixed gravity
+    (container frame) and time step dt (s) until ``res.moved`` is False for k consecutive
+    frames, or max_frames frames, or max_seconds of wall time. frames counts the frames up
+    to and including the last one that moved (the k quiet frames that confirm it are not
+    counted); seconds is the wall time of all frames stepped, as measured (time.perf_counter).
+    """
+    quiet = 0
+    frames = 0
+    last_moved = 0
+    t0 = time.perf_counter()
+    g = gravity
+    while frames < max_frames:
+        res = sim.step(gravity=g, dt=dt)
+        frames += 1
+        if res.moved:
+            quiet = 0
+            last_moved = frames
+        else:
+            quiet += 1
+            if quiet >= k:
+                break
+        if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
+            break
+    seconds = time.perf_counter() - t0
+    return SettleRun(frames=last_moved, seconds=seconds, settled=quiet >= k,
+                     steps_per_s=frames / seconds if seconds > 0 else float("inf"))
+
+
+def reference_settled(h, grid, angle_deg, ref_resolution=None, gravity=None,
+                      friction_angle_deg=None, vertices=None, wall_height=1.0, **settle_kw):
+    """The reference's settled shape for the initial heights h on grid (m).
+
+    h is moved onto a finer grid of cell size ref_resolution (m; default grid.resolution / 3)
+    with reference.resample (volume kept), the reference relaxation settles it there (bottom
+    b from gravity if gravity is given, reference.bottom_from_gravity) and the result comes
+    back as (heights on the fine grid, fine Grid, iterations, converged). The fine grid is a
+    core Container built from `vertices` (the container polygon) when given, otherwise the
+    same extent as grid subdivided, with the mask taken from grid's mask at the fine centres.
+    """
+    g = Grid.of(grid)
+    dx_f = g.resolution / 3.0 if ref_resolution is None else float(ref_resolution)
+    if vertices is not None:
+        from .container import Container  # the core's grid builder (no ROS)
+        fine = Grid.of(Container.build(vertices, wall_height, dx_f))
+    else:
+        fine = _subdivided(g, dx_f)
+    h_f = resample(h, g, fine)
+    b = None if gravity is None else bottom_from_gravity(fine, gravity)
+    hs, it, ok = settle(h_f, fine.mask, dx_f, angle_deg, b=b,
+                        friction_angle_deg=friction_angle_deg, **settle_kw)
+    return hs, fine, it, ok
+
+
+def _subdivided(g, dx_f):
+    ny, nx = g.mask.shape
+    lo_x = g.origin[0] - g.resolution / 2
+    lo_y = g.origin[1] - g.resolution / 2
+    nfx = int(math.ceil(nx * g.resolution / dx_f - 1e-9))
+    nfy = int(math.ceil(ny * g.resolution / dx_f - 1e-9))
+    xs = lo_x + dx_f * (np.arange(nfx) + 0.5)
+    ys = lo_y + dx_f * (np.arange(nfy) + 0.5)
+    ix = np.clip(np.floor((xs - lo_x) / g.resolution).astype(int), 0, nx - 1)
+    iy = np.clip(np.floor((ys - lo_y) / g.resolution).astype(int), 0, ny - 1)
+    return Grid(g.mask[np.ix_(iy, ix)], dx_f, (float(xs[0]), float(ys[0])))
+
+
+def error_against_reference(scene, ref_resolution=None, gravity=(0.0, 0.0, -1.0),
+                            dt=1.0 / 60.0, max_frames=3000, k=3, details=False):
+    """Settled-shape error (shape_error) of a model against the reference, for one scene.
+
+    scene: a scene dict (Scene.from_dict), a core Scene, or a core Simulator (whose *initial*
+    heights are used; it is reset first). The model is stepped under the fixed gravity
+    (container frame) until it settles (settle_simulator); the reference starts from the
+    same initial heights moved onto a grid of ref_resolution (m; default the model's dx / 3)
+    over the same container polygon, settles with the material's angle of repose and
+    bottom-friction angle, and is remapped onto the model's grid for the L1 comparison.
+    Returns the error (dimensionless), or with details=True a dict with "error",
+    "max_slope_deg", "settle_frames", "settle_s", "settled", "ref_resolution",
+    "ref_iterations".
+    """
+    from . import Scene, Simulator
+    if isinstance(scene, dict):
+        sim = Simulator(Scene.from_dict(scene))
+    elif isinstance(scene, Scene):
+        sim = Simulator(scene)
+    else:
+        sim = scene
+    sim.reset()
+    c, m = sim.container, sim.material
+    h0 = np.array(sim.heights, dtype=float)
+    run = settle_simulator(sim, gravity=gravity, dt=dt, k=k, max_frames=max_frames)
+    level = gravity is None or (gravity[0] == 0.0 and gravity[1] == 0.0)
+    ref_g = None if level else gravity
+    dx_f = c.resolution / 3.0 if ref_resolution is None else float(ref_resolution)
+    hr, fine, it, _ = reference_settled(h0, c, m.angle_of_repose_deg, dx_f, gravity=ref_g,
+                                        friction_angle_deg=m.friction_angle_deg,
+                                        vertices=c.vertices, wall_height=c.wall_height)
+    err = shape_error(sim.heights, c, hr, fine)
+    if not details:
+        return err
+    b = None if level else bottom_from_gravity(c, gravity)
+    return {"error": err, "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution, b),
+            "settle_frames": run.frames, "settle_s": run.seconds, "settled": run.settled,
+            "ref_resolution": dx_f, "ref_iterations": it}
