@@ -1,0 +1,97 @@
+"""Accuracy metrics (gib_ros.core.metrics): each one against a case with a known answer."""
+import math
+
+import numpy as np
+import pytest
+
+from gib_ros.core.metrics import (max_slope_deg, potential_energy, settle_simulator,
+                                  shape_error, symmetry_error, volume_drift)
+from gib_ros.core.reference import Grid
+
+
+def test_shape_error_zero_for_same_shape_two_for_disjoint_and_scales_linearly():
+    g = Grid(np.ones((6, 6), dtype=bool), 0.01, (0.0, 0.0))
+    a = np.zeros((6, 6)); a[1, 1] = 0.02
+    b = np.zeros((6, 6)); b[4, 4] = 0.02
+    assert shape_error(a, g, a, g) == 0.0
+    assert shape_error(b, g, a, g) == pytest.approx(2.0)
+    half = a.copy(); half[1, 1] = 0.01; half[1, 2] = 0.01
+    assert shape_error(half, g, a, g) == pytest.approx(1.0)
+
+
+def test_shape_error_remaps_a_finer_reference_by_area():
+    coarse = Grid(np.ones((4, 4), dtype=bool), 0.03, (0.015, 0.015))
+    fine = Grid(np.ones((12, 12), dtype=bool), 0.01, (0.005, 0.005))
+    hf = np.zeros((12, 12)); hf[0:3, 0:3] = 0.02      # exactly coarse cell [0, 0]
+    hc = np.zeros((4, 4)); hc[0, 0] = 0.02
+    assert shape_error(hc, coarse, hf, fine) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_max_slope_of_a_ramp_and_of_empty_cells_on_a_tilted_bottom():
+    dx = 0.01
+    x = np.arange(8) * dx
+    ramp = np.tile(0.5 * x + 0.001, (8, 1))           # slope 0.5 along x
+    m = np.ones((8, 8), dtype=bool)
+    assert max_slope_deg(ramp, m, dx) == pytest.approx(math.degrees(math.atan(0.5)))
+    b = np.tile(-0.3 * x, (8, 1))
+    assert max_slope_deg(np.zeros((8, 8)), m, dx, b=b) == 0.0   # no material, no slope
+    assert max_slope_deg(ramp, m, dx, b=b) == pytest.approx(math.degrees(math.atan(0.2)))
+    spike = np.zeros((8, 8)); spike[4, 4] = 0.01
+    m2 = m.copy(); m2[4, 5] = False                   # a wall cell does not count
+    assert max_slope_deg(spike, m2, dx) == pytest.approx(45.0)
+    assert max_slope_deg(spike, m, dx, stencil=16) == pytest.approx(45.0)
+
+
+def test_volume_drift_counts_spill_as_kept():
+    assert volume_drift(9e-4, 1e-3, spilled=1e-4) == pytest.approx(0.0)
+    assert volume_drift(1.1e-3, 1e-3) == pytest.approx(0.1)
+    with pytest.raises(ValueError):
+        volume_drift(1.0, 0.0)
+
+
+def test_symmetry_error_of_symmetric_and_shifted_piles():
+    x = np.linspace(-1, 1, 21)
+    X, Y = np.meshgrid(x, x)
+    cone = np.maximum(0.5 - np.hypot(X, Y), 0.0)
+    assert symmetry_error(cone) < 1e-12
+    shifted = np.maximum(0.5 - np.hypot(X - 0.1, Y), 0.0)
+    assert symmetry_error(shifted) > 0.1
+    tall = np.zeros((5, 7)); tall[2, 3] = 1.0
+    assert symmetry_error(tall) == 0.0                # not square: mirrors only
+    assert symmetry_error(np.zeros((3, 3))) == 0.0
+
+
+def test_potential_energy_values():
+    h = np.zeros((3, 3)); h[1, 1] = 1.0
+    assert potential_energy(h, 1.0, 1.0, g=2.0) == pytest.approx(1.0)
+    assert potential_energy(h, 1.0, 1.0, g=2.0, b=np.zeros((3, 3))) == pytest.approx(1.0)
+    # on a bottom at b = 1 the column from 1 to 2 has centre 1.5: rho g A h * 1.5 = 3
+    assert potential_energy(h, 1.0, 1.0, g=2.0, b=np.ones((3, 3))) == pytest.approx(3.0)
+    spread = np.zeros((3, 3)); spread[1, 1] = spread[1, 2] = 0.5
+    assert potential_energy(spread, 1.0, 1.0) < potential_energy(h, 1.0, 1.0)
+
+
+class _FakeResult:
+    def __init__(self, moved):
+        self.moved = moved
+
+
+class _FakeSim:
+    """Moves for the first n frames, then is quiet (or moves every other frame)."""
+    def __init__(self, n, flicker=False):
+        self.n, self.flicker, self.frame = n, flicker, 0
+
+    def step(self, gravity=None, dt=None):
+        self.frame += 1
+        if self.flicker:
+            return _FakeResult(self.frame % 2 == 0)
+        return _FakeResult(self.frame <= self.n)
+
+
+def test_settle_simulator_counts_frames_to_the_last_move():
+    run = settle_simulator(_FakeSim(7), k=3, max_frames=100)
+    assert run.settled and run.frames == 7 and run.seconds >= 0.0
+    run = settle_simulator(_FakeSim(0, flicker=True), k=3, max_frames=50)
+    assert not run.settled and run.frames == 50
+    run = settle_simulator(_FakeSim(0), k=2)
+    assert run.settled and run.frames == 0
