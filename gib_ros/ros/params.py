@@ -141,19 +141,20 @@ def scene_dict(values, heights=None):
     return d
 
 
-def guess_param(message):
-    """The parameter a core SceneError message most likely concerns (for the reason)."""
-    text = message.lower()
-    for key, name in (('initial', 'initial_heights'), ('wall', 'container.wall_height'),
-                      ('height', 'initial_heights'), ('vert', 'container.vertices'), ('convex', 'container.vertices'),
-                      ('polygon', 'container.vertices'), ('radius', 'container.radius'),
-                      ('sides', 'container.sides'),
-                      ('resolution', 'resolution'), ('material', 'material'),
-                      ('preset', 'material'), ('collapse', 'collapse_model'),
-                      ('model', 'collapse_model')):
-        if key in text:
-            return name
-    return 'scene'
+def param_for_field(field):
+    """The ROS parameter a core SceneError field (``SceneError.field``) belongs to."""
+    field = str(field or '')
+    if field.startswith('initial'):
+        return 'initial_heights'
+    if field.startswith('material'):
+        return 'material'
+    if field in ('wall_height', 'container.wall_height'):
+        return 'container.wall_height'
+    if field in SPECS:
+        return field
+    if field == 'container':
+        return 'container.shape'
+    return field or 'scene'
 
 
 BRIDGE_PARAMS = (

@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 from gib_ros.core import Scene, SceneError, Simulator, gravity_from_quaternion
 
 from . import convert
-from .params import (SIMULATOR_PARAMS, SPECS, ParamError, check, coerce, guess_param,
+from .params import (SIMULATOR_PARAMS, SPECS, ParamError, check, coerce, param_for_field,
                      load_initial_heights, scene_dict)
 from .rosutil import declare_specs, overrides, run_node
 
@@ -56,7 +56,8 @@ def build_simulator(values):
     try:
         return Simulator(Scene.from_dict(scene_dict(values, heights)))
     except SceneError as exc:
-        raise ParamError(guess_param(str(exc)), str(exc)) from None
+        raise ParamError(param_for_field(getattr(exc, 'field', '')),
+                         getattr(exc, 'reason', str(exc))) from None
 
 
 def _same_grid(a, b):

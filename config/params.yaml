@@ -1,0 +1,32 @@
+# gib_ros parameters: ros2 run gib_ros gib_simulator --ros-args --params-file params.yaml
+# "/**/<node>" matches the node in any namespace (e.g. -r __ns:=/skillet).
+# Every value here is also the built-in default; the nodes run without this file.
+/**/gib_simulator:
+  ros__parameters:
+    rate_hz: 60.0              # steps per second, dt = 1 / rate_hz        [1, 1000]
+    keepalive_s: 1.0           # republish an unchanged height field this often, s [0.01, 3600]
+    frame_id: container        # header.frame_id of gib/height_field and gib/grid_info
+    step_on_pose: false        # also step as soon as a pose arrives (benchmarks); read-only
+    container:
+      shape: circle            # circle | polygon
+      radius: 0.13             # m (circle)                                  [0.005, 5]
+      sides: 64                # sides of the circle's polygon                [3, 4096]
+      vertices: [-0.12, -0.12, 0.12, -0.12, 0.12, 0.12, -0.12, 0.12]  # m, flat x0 y0 x1 y1 ... (polygon)
+      wall_height: 0.04        # m                                           [0.001, 2]
+    resolution: 0.013          # m, cell size                                [0.0005, 1]
+    material: fried_rice       # preset name in materials.yaml
+    collapse_model: ts         # ts (paper section III) | local (section II.C)
+    initial_heights: ""        # .npy (rows, cols) heights in m; "" = default skillet of fried rice
+
+/**/wiimote_bridge:
+  ros__parameters:
+    source: stdin              # stdin | imu; read-only
+    rate_hz: 30.0              # container/pose per second                   [0.5, 1000]
+    max_tilt_deg: 60.0         # clamp of the total tilt, deg                [0, 90]
+    frame_id: world            # header.frame_id of container/pose
+    line_period_s: 0.1         # stdin: one data line per this many s        [0, 3600]
+    imu:
+      lowpass_alpha: 0.3       # weight of a new accepted reading (1 = no filter) [0.001, 1]
+      tolerance: 0.15          # reject |a| off 1 g by more than this fraction   [0.001, 10]
+      axis_signs: [1.0, 1.0, 1.0]  # sign of x, y, z (each 1.0 or -1.0)
+      gravity: 9.80665         # 1 g in m/s^2

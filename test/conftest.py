@@ -1,0 +1,51 @@
+"""Shared test set-up. DDS is confined before any test can initialise rclpy: UDP on localhost
+only, and a ROS_DOMAIN_ID of this run's own (from the pid) so parallel runs never cross."""
+import os
+import time
+
+import pytest
+
+os.environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
+
+
+def _spin_until(executor, predicate, timeout=10.0):
+    """Spin ``executor`` until ``predicate()`` is true; returns its last value.
+
+    The timeout only bounds a hung test; no test asserts on how long this takes.
+    """
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            return predicate()
+        executor.spin_once(timeout_sec=0.02)
+    return True
+
+
+@pytest.fixture(scope='module')
+def ros_context():
+    """One rclpy Context per test module (initialised here, shut down after the module)."""
+    rclpy = pytest.importorskip('rclpy')
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[])
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def executor(ros_context):
+    """A SingleThreadedExecutor on the module's context; its nodes are destroyed after."""
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor(context=ros_context)
+    yield ex
+    for node in list(ex.get_nodes()):
+        ex.remove_node(node)
+        node.destroy_node()
+    ex.shutdown()
+
+
+@pytest.fixture
+def spin_until():
+    """``spin_until(executor, predicate, timeout=10.0)``: spin until predicate() holds."""
+    return _spin_until
