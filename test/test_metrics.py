@@ -95,3 +95,9 @@ def test_settle_simulator_counts_frames_to_the_last_move():
     assert not run.settled and run.frames == 50
     run = settle_simulator(_FakeSim(0), k=2)
     assert run.settled and run.frames == 0
+
+
+def test_settle_simulator_waits_for_the_end_of_a_schedule():
+    sim = _FakeSim(2)
+    run = settle_simulator(sim, k=2, schedule=[(0.1, 0.0, -1.0)] * 10)
+    assert run.settled and run.frames == 2 and sim.frame == 12

@@ -112,25 +112,29 @@ class SettleRun:
 
 
 def settle_simulator(sim, gravity=(0.0, 0.0, -1.0), dt=1.0 / 60.0, k=3, max_frames=3000,
-                     max_seconds=None) -> SettleRun:
-    """Frames and wall time to settle: step ``sim`` (a core Simulator) with fixed gravity
-    (container frame) and time step dt (s) until ``res.moved`` is False for k consecutive
-    frames, or max_frames frames, or max_seconds of wall time. frames counts the frames up
-    to and including the last one that moved (the k quiet frames that confirm it are not
-    counted); seconds is the wall time of all frames stepped, as measured (time.perf_counter).
+                     max_seconds=None, schedule=()) -> SettleRun:
+    """Frames and wall time to settle: step ``sim`` (a core Simulator) with time step dt (s),
+    first once per gravity vector of ``schedule`` (container frame; a tilt that moves), then
+    with ``gravity`` held, until ``res.moved`` is False for k consecutive frames after the
+    schedule ended, or max_frames frames (schedule included), or max_seconds of wall time.
+    frames counts the frames up to and including the last one that moved (the k quiet frames
+    that confirm it are not counted); seconds is the wall time (time.perf_counter) of every
+    frame stepped; steps_per_s = frames stepped / seconds.
     """
     quiet = 0
     frames = 0
     last_moved = 0
     t0 = time.perf_counter()
-    g = gravity
+    schedule = list(schedule)
     while frames < max_frames:
+        scheduled = frames < len(schedule)
+        g = schedule[frames] if scheduled else gravity
         res = sim.step(gravity=g, dt=dt)
         frames += 1
         if res.moved:
             quiet = 0
             last_moved = frames
-        else:
+        elif not scheduled:
             quiet += 1
             if quiet >= k:
                 break
