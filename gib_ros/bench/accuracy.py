@@ -1,0 +1,271 @@
+"""Speed against accuracy (issue 4, item 3): each model over resolutions and progress
+settings, on three scenes, against the reference (gib_ros.core.reference) at a fine grid.
+
+Run: ``python -m gib_ros.bench.accuracy [--quick] [--chart docs/speed_vs_accuracy.png]``
+(prints one line per row). ``gib_bench --chart`` calls :func:`run_accuracy` and
+:func:`write_chart`.
+
+Scenes (fried rice, the default 0.13 m skillet, 5e-4 m^3):
+
+* ``spike``: everything on the centre cell(s) of a level skillet; reference: the
+  relaxation of the same spike (close to the analytic cone, test_reference.py).
+* ``tilt_held``: the default pile (flanks 20 deg above the angle of repose) in a skillet
+  tilted by TILT_DEG about y and held; reference: relaxation on h + b with bottom sliding
+  past the friction angle.
+* ``tilt_back``: the same pile under a tilt that ramps 0 -> TILT_DEG -> 0 over RAMP_S each
+  way (dt = 1/60 s), then level until it settles; reference: quasi-static, settled at each
+  of TILT_STEPS_DEG in turn (the slow-tilt limit).
+
+Model rows: error = metrics.shape_error against the reference remapped onto the model's
+grid; max_slope_deg on the model grid (8 neighbours, against true horizontal at the final
+gravity); settle_frames / settle_s / steps_per_s from metrics.settle_simulator. Reference
+rows ("reference" at coarser grids) use relaxation iterations as frames. Spill is not
+modelled by the reference (closed walls); spilled volume counts as error.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from ..core import Scene, Simulator
+from ..core.metrics import max_slope_deg, settle_simulator, shape_error
+from ..core.reference import Grid, bottom_from_gravity, settle
+
+TABLE_I_VERTICES = (317, 529, 901, 1343)   # paper Table I
+FINER_VERTICES = (2100,)
+TILT_DEG = 25.0                            # > fried rice friction 18 deg, < repose 40 deg
+RAMP_S = 1.0
+DT = 1.0 / 60.0
+TILT_STEPS_DEG = (10.0, 20.0, 25.0, 20.0, 10.0, 0.0)
+TS_STEPS = (1, 3, 10, 30)                  # material collapse_steps (§III.B progress knob)
+LOCAL_PASSES = (1, 4, 16)                  # material local_passes (§II.C passes per frame)
+SCENES = ("spike", "tilt_held", "tilt_back")
+VOLUME = 5e-4                              # m^3
+REF_TOL = 1e-6                             # reference stop: iteration moves < 1e-6 of volume
+
+
+def tilt_gravity(deg):
+    """Unit gravity in the container frame for a tilt of deg about the y axis (downhill +x)."""
+    a = math.radians(deg)
+    return (math.sin(a), 0.0, -math.cos(a))
+
+
+def scene_initial(name):
+    """The scene dict's ``initial`` entry."""
+    if name == "spike":
+        return {"preset": "spike", "volume": VOLUME}
+    return {"preset": "pile", "volume": VOLUME}
+
+
+def scene_gravity(name):
+    """(schedule: list of gravity vectors, final held gravity) for a scene."""
+    if name == "spike":
+        return [], tilt_gravity(0.0)
+    if name == "tilt_held":
+        return [], tilt_gravity(TILT_DEG)
+    n = int(round(RAMP_S / DT))
+    ramp = [TILT_DEG * (i + 1) / n for i in range(n)]
+    return [tilt_gravity(a) for a in ramp + ramp[::-1][1:] + [0.0]], tilt_gravity(0.0)
+
+
+def resolution_for_vertices(n, base=None):
+    """Cell size (m) whose Container.n_cells is n, or closest to it (scan around
+    sqrt(area / n)), for the scene dict base (default scene otherwise)."""
+    base = dict(base or {})
+    base.setdefault("initial", {"preset": "none"})
+    area = math.pi * 0.13 ** 2
+    guess = math.sqrt(area / n)
+    best = None
+    for dx in guess * np.linspace(0.93, 1.07, 141):
+        got = Scene.from_dict({**base, "resolution": float(dx)}).container.n_cells
+        key = (abs(got - n), abs(dx - guess))
+        if best is None or key < best[0]:
+            best = (key, float(dx), got)
+    return best[1], best[2]
+
+
+def _ref_settle(h, grid, material, gravity, tol):
+    b = None if gravity[0] == 0.0 and gravity[1] == 0.0 else bottom_from_gravity(grid, gravity)
+    return settle(h, grid.mask, grid.resolution, material.angle_of_repose_deg, b=b,
+                  friction_angle_deg=material.friction_angle_deg, tol=tol)
+
+
+def reference_run(name, resolution, tol=REF_TOL):
+    """Settle the reference for scene name on a grid of the given resolution (m), from the
+    scene's own initial heights at that resolution. Returns (heights, Grid, iterations,
+    seconds, converged)."""
+    scene = Scene.from_dict({"resolution": resolution, "initial": scene_initial(name)})
+    grid, mat = Grid.of(scene.container), scene.material
+    h = np.array(scene.initial)
+    t0 = time.perf_counter()
+    if name == "spike":
+        h, it, ok = _ref_settle(h, grid, mat, tilt_gravity(0.0), tol)
+    elif name == "tilt_held":
+        h, it, ok = _ref_settle(h, grid, mat, tilt_gravity(TILT_DEG), tol)
+    else:
+        it, ok = 0, True
+        for a in TILT_STEPS_DEG:
+            h, n, done = _ref_settle(h, grid, mat, tilt_gravity(a), tol)
+            it, ok = it + n, ok and done
+    return h, grid, it, time.perf_counter() - t0, ok
+
+
+def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
+    """Run one model on one scene at one resolution against ref = (heights, Grid)."""
+    mat = ({"preset": "fried_rice", "collapse_steps": setting} if model == "ts"
+           else {"preset": "fried_rice", "local_passes": setting})
+    sim = Simulator(Scene.from_dict({"resolution": resolution, "collapse_model": model,
+                                     "material": mat, "initial": scene_initial(name)}))
+    schedule, g = scene_gravity(name)
+    run = settle_simulator(sim, gravity=g, dt=DT, max_frames=max_frames,
+                           max_seconds=max_seconds, schedule=schedule)
+    c = sim.container
+    b = None if g[0] == 0.0 else bottom_from_gravity(c, g)
+    return {"model": model, "vertices": c.n_cells, "setting": setting, "scene": name,
+            "error": shape_error(sim.heights, c, *ref),
+            "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution, b),
+            "settle_frames": run.frames, "settle_s": run.seconds,
+            "steps_per_s": run.steps_per_s, "settled": run.settled,
+            "spilled": sim.spilled, "resolution": c.resolution}
+
+
+def run_accuracy(quick: bool = False, log=None) -> list[dict]:
+    """All rows of the speed-against-accuracy benchmark (module docstring).
+
+    quick=True: ts (collapse_steps 1, 10) and local (local_passes 4) at 317 and 529
+    vertices, the spike and tilt_held scenes, reference at dx / 2 of the finer model grid
+    (seconds). Full: TS_STEPS and LOCAL_PASSES at the Table I sizes and FINER_VERTICES, all
+    three scenes, reference at half the finest model cell (minutes). log: a callable for
+    progress lines (e.g. print), or None.
+    Each row: {"model", "vertices", "setting", "scene", "error", "max_slope_deg",
+    "settle_frames", "settle_s", "steps_per_s"} plus "settled", "spilled" (m^3) and
+    "resolution" (m). "setting" is collapse_steps (ts), local_passes (local) or the
+    reference's cell size in mm (reference rows).
+    """
+    say = log or (lambda *_: None)
+    if quick:
+        vertices, scenes = TABLE_I_VERTICES[:2], SCENES[:2]
+        settings = {"ts": (1, 10), "local": (4,)}
+        max_frames, max_seconds = 600, 2.0
+        ref_vertices = ()
+    else:
+        vertices, scenes = TABLE_I_VERTICES + FINER_VERTICES, SCENES
+        settings = {"ts": TS_STEPS, "local": LOCAL_PASSES}
+        max_frames, max_seconds = 1500, 10.0
+        ref_vertices = TABLE_I_VERTICES[:3]
+    res = {n: resolution_for_vertices(n)[0] for n in vertices}
+    ref_dx = min(res.values()) / 2.0
+    rows = []
+    for name in scenes:
+        h_ref, g_ref, it, secs, ok = reference_run(name, ref_dx)
+        say(f"reference {name}: dx {ref_dx * 1e3:.2f} mm, {int(g_ref.mask.sum())} cells, "
+            f"{it} iterations, {secs:.1f} s, converged {ok}")
+        for n in ref_vertices:
+            hc, gc, itc, sc, okc = reference_run(name, res[n])
+            _, g = scene_gravity(name)
+            b = None if g[0] == 0.0 else bottom_from_gravity(gc, g)
+            rows.append({"model": "reference", "vertices": int(gc.mask.sum()),
+                         "setting": round(res[n] * 1e3, 2), "scene": name,
+                         "error": shape_error(hc, gc, h_ref, g_ref),
+                         "max_slope_deg": max_slope_deg(hc, gc.mask, gc.resolution, b),
+                         "settle_frames": itc, "settle_s": sc,
+                         "steps_per_s": itc / sc if sc > 0 else float("inf"),
+                         "settled": okc, "spilled": 0.0, "resolution": res[n]})
+            say(_line(rows[-1]))
+        for model, values in settings.items():
+            for setting in values:
+                for n in vertices:
+                    rows.append(model_row(model, setting, name, res[n], (h_ref, g_ref),
+                                          max_frames, max_seconds))
+                    say(_line(rows[-1]))
+    return rows
+
+
+def _line(r):
+    return (f"{r['scene']:10s} {r['model']:9s} setting {r['setting']:>5} vertices "
+            f"{r['vertices']:5d}  error {r['error']:.3f}  max slope {r['max_slope_deg']:5.1f} deg"
+            f"  settle {r['settle_frames']:5d} frames {r['settle_s']:7.3f} s"
+            f"  {r['steps_per_s']:9.0f} steps/s  settled {r['settled']}")
+
+
+def pareto_front(points):
+    """Indices of the points (error, cost) not dominated by another (lower or equal in both,
+    lower in one), sorted by error."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+MARKERS = {"ts": ("o", "tab:blue", "TS collapse (§III)"),
+           "local": ("s", "tab:orange", "conventional local (§II.C)"),
+           "reference": ("^", "tab:green", "reference relaxation")}
+
+
+def write_chart(rows, path="docs/speed_vs_accuracy.png"):
+    """Cost (wall time to settle, s, log scale) against settled-shape error (L1 / volume),
+    one panel per scene, one marker per method (labels give the setting: collapse_steps,
+    local_passes, or the reference's cell size in mm), the Pareto front of each panel
+    drawn as a dashed staircase. Rows that did not settle are drawn hollow. Writes a PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = [s for s in SCENES if any(r["scene"] == s for r in rows)]
+    fig, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 4.6), squeeze=False)
+    for ax, name in zip(axes[0], scenes):
+        sub = [r for r in rows if r["scene"] == name]
+        for model, (mk, col, label) in MARKERS.items():
+            pts = [r for r in sub if r["model"] == model]
+            if not pts:
+                continue
+            for filled in (True, False):
+                sel = [r for r in pts if bool(r.get("settled", True)) == filled]
+                if sel:
+                    ax.scatter([r["error"] for r in sel], [max(r["settle_s"], 1e-5) for r in sel],
+                               marker=mk, s=18 + 0.02 * np.array([r["vertices"] for r in sel]),
+                               facecolors=col if filled else "none", edgecolors=col,
+                               label=label if filled else f"{label}, not settled", alpha=0.8)
+        pts = [(r["error"], max(r["settle_s"], 1e-5)) for r in sub]
+        front = pareto_front(pts)
+        fx, fy = [pts[i][0] for i in front], [pts[i][1] for i in front]
+        if fx:
+            ax.step(fx, fy, where="post", ls="--", color="k", lw=1, label="Pareto front")
+            for i in front:
+                r = sub[i]
+                ax.annotate(f"{r['model']} {r['setting']}/{r['vertices']}", pts[i],
+                            fontsize=6, xytext=(3, 3), textcoords="offset points")
+        ax.set_yscale("log")
+        ax.set_xlabel("settled-shape error vs reference (L1 / volume)")
+        ax.set_ylabel("wall time to settle (s, log)")
+        ax.set_title(name)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    fig.suptitle("Speed against accuracy (marker size: vertices; label: model setting/vertices)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--chart", default=None, help="write the PNG here")
+    a = p.parse_args(argv)
+    t0 = time.perf_counter()
+    rows = run_accuracy(a.quick, log=print)
+    print(f"{len(rows)} rows in {time.perf_counter() - t0:.1f} s")
+    if a.chart:
+        print("wrote", write_chart(rows, a.chart))
+
+
+if __name__ == "__main__":
+    main()
