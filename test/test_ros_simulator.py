@@ -1,0 +1,291 @@
+"""gib_simulator in one process: topics, events, parameters, bad poses, namespaces, reset."""
+import json
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rcl_interfaces.msg import Log  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from gib_ros.core import Scene, Simulator, quaternion_from_tilt  # noqa: E402
+from gib_ros.ros import convert, params  # noqa: E402
+from gib_ros.ros.simulator_node import (QOS_EVENTS, QOS_GRID_INFO,  # noqa: E402
+                                        make_simulator_node)
+
+EVENT_FIELDS = {'kind', 'id', 'stamp', 'x', 'y', 'apex_height', 'radius', 'ratio', 'volume',
+                'steps', 'model'}
+
+
+class Probe:
+    """A node that publishes poses and records what the simulator publishes."""
+
+    def __init__(self, ctx, executor, namespace=None, name='probe'):
+        self.node = rclpy.create_node(name, namespace=namespace, context=ctx)
+        executor.add_node(self.node)
+        self.fields, self.events, self.infos = [], [], []
+        self.node.create_subscription(Image, 'gib/height_field', self.fields.append, 10)
+        self.node.create_subscription(String, 'gib/collapse_events',
+                                      lambda m: self.events.append(json.loads(m.data)),
+                                      QOS_EVENTS)
+        self.pose_pub = self.node.create_publisher(PoseStamped, 'container/pose', 10)
+
+    def listen_grid_info(self):
+        self.node.create_subscription(String, 'gib/grid_info',
+                                      lambda m: self.infos.append(json.loads(m.data)),
+                                      QOS_GRID_INFO)
+
+    def send(self, q):
+        msg = PoseStamped()
+        msg.pose.orientation.x, msg.pose.orientation.y = float(q[0]), float(q[1])
+        msg.pose.orientation.z, msg.pose.orientation.w = float(q[2]), float(q[3])
+        self.pose_pub.publish(msg)
+
+
+def centroid_x(heights, info):
+    xs = info['origin'][0] + info['resolution'] * np.arange(info['width'])
+    h = np.nan_to_num(np.asarray(heights, dtype=float))
+    return float((h * xs[None, :]).sum() / h.sum())
+
+
+@pytest.fixture(scope='module')
+def default_sim():
+    return Simulator(Scene.from_dict(params.scene_dict(params.defaults())))
+
+
+@pytest.fixture
+def layer_file(tmp_path, default_sim):
+    """A flat 1 cm layer over the default pan: at rest when level, slides when tilted."""
+    path = tmp_path / 'layer.npy'
+    np.save(path, np.where(default_sim.container.mask, 0.01, 0.0))
+    return str(path)
+
+
+def test_height_field_volume_matches_the_core(ros_context, executor, spin_until, default_sim):
+    node = make_simulator_node({'rate_hz': 100}, context=ros_context)
+    executor.add_node(node)
+    probe = Probe(ros_context, executor)
+    assert spin_until(executor, lambda: probe.fields)
+    msg = probe.fields[0]
+    assert (msg.encoding, msg.is_bigendian, msg.header.frame_id) == ('32FC1', 0, 'container')
+    c = node.simulator.container
+    assert (msg.height, msg.width, msg.step) == (c.ny, c.nx, 4 * c.nx)
+    assert msg.header.stamp.sec > 0
+    h = convert.image_to_heights(msg)
+    assert np.isnan(h[~c.mask]).all() and np.isfinite(h[c.mask]).all()
+    assert convert.field_volume(h, c.resolution) == pytest.approx(default_sim.volume, rel=1e-6)
+
+
+def test_a_tilt_moves_the_material(ros_context, executor, spin_until, layer_file):
+    node = make_simulator_node({'rate_hz': 100, 'initial_heights': layer_file},
+                               context=ros_context)
+    executor.add_node(node)
+    probe = Probe(ros_context, executor)
+    assert spin_until(executor, lambda: probe.fields)
+    info = convert.grid_info_dict(node.simulator, 'container')
+    level = convert.image_to_heights(probe.fields[-1])
+    assert abs(centroid_x(level, info)) < 1e-6
+    # Pitch 25 deg (past the friction angle) lowers the +x edge: the layer slides to +x.
+    q = quaternion_from_tilt(0.0, 25.0)
+    assert spin_until(executor, lambda: (probe.send(q) or True) and node.gravity[0] > 0.4)
+    steps = node.steps
+    assert spin_until(executor, lambda: node.steps > steps + 40)
+    n = len(probe.fields)
+    assert spin_until(executor, lambda: len(probe.fields) > n)
+    tilted = convert.image_to_heights(probe.fields[-1])
+    assert centroid_x(tilted, info) > 0.01
+    assert not np.allclose(np.nan_to_num(tilted), np.nan_to_num(level))
+
+
+def test_grid_info_reaches_a_late_subscriber(ros_context, executor, spin_until):
+    node = make_simulator_node({'frame_id': 'pan', 'material': 'dry_rice'}, context=ros_context)
+    executor.add_node(node)
+    assert spin_until(executor, lambda: node.steps > 5)   # published long before we listen
+    late = Probe(ros_context, executor, name='late')
+    late.listen_grid_info()
+    assert spin_until(executor, lambda: late.infos)
+    info = late.infos[-1]
+    c = node.simulator.container
+    assert info['frame_id'] == 'pan'
+    assert (info['width'], info['height'], info['resolution']) == (c.nx, c.ny, c.resolution)
+    assert info['origin'] == pytest.approx(list(c.origin))
+    assert np.asarray(info['polygon']) == pytest.approx(np.asarray(c.vertices))
+    assert info['wall_height'] == pytest.approx(c.wall_height)
+    assert info['material']['name'] == 'dry_rice'
+    assert info['material']['angle_of_repose_deg'] == pytest.approx(
+        node.simulator.material.angle_of_repose_deg)
+    assert info['collapse_model'] == 'ts'
+    # re-sent on change
+    n = len(late.infos)
+    assert node.set_parameters([Parameter('collapse_model', value='local')])[0].successful
+    assert spin_until(executor, lambda: len(late.infos) > n)
+    assert late.infos[-1]['collapse_model'] == 'local'
+
+
+@pytest.fixture
+def spike_file(tmp_path, default_sim):
+    c = default_sim.container
+    h = np.zeros((c.ny, c.nx))
+    h[c.ny // 2, c.nx // 2] = 0.05
+    path = tmp_path / 'spike.npy'
+    np.save(path, h)
+    return path, h
+
+
+def test_spike_from_initial_heights_collapses_with_full_events(ros_context, executor,
+                                                               spin_until, spike_file):
+    path, h = spike_file
+    node = make_simulator_node({'initial_heights': str(path)}, context=ros_context)
+    probe = Probe(ros_context, executor)
+    executor.add_node(node)
+    assert node.simulator.heights.max() == pytest.approx(0.05)
+    assert spin_until(executor, lambda: probe.events)
+    ev = probe.events[0]
+    assert EVENT_FIELDS <= set(ev)
+    assert ev['kind'] == 'collapse' and ev['model'] == 'ts'
+    assert ev['apex_height'] == pytest.approx(0.05)
+    assert ev['ratio'] < 1.0 and ev['volume'] > 0 and ev['steps'] >= 1 and ev['radius'] > 0
+    assert isinstance(ev['id'], int) and ev['stamp'] > 0
+    c = node.simulator.container
+    i, j = np.unravel_index(np.argmax(h), h.shape)
+    assert ev['x'] == pytest.approx(c.origin[0] + j * c.resolution, abs=c.resolution)
+    assert ev['y'] == pytest.approx(c.origin[1] + i * c.resolution, abs=c.resolution)
+
+
+def test_spill_events_when_poured(ros_context, executor, spin_until):
+    node = make_simulator_node({}, context=ros_context)
+    probe = Probe(ros_context, executor)
+    executor.add_node(node)
+    q = quaternion_from_tilt(0.0, 45.0)
+    assert spin_until(executor, lambda: (probe.send(q) or True)
+                      and any(e['kind'] == 'spill' for e in probe.events), timeout=20)
+    spill = next(e for e in probe.events if e['kind'] == 'spill')
+    assert EVENT_FIELDS <= set(spill)
+    assert spill['volume'] > 0 and spill['x'] is None and spill['ratio'] is None
+    ids = [e['id'] for e in probe.events]
+    assert ids == sorted(set(ids))
+
+
+@pytest.mark.parametrize('name, value', [
+    ('container.radius', -0.1), ('resolution', 0.0), ('rate_hz', 0.0),
+    ('container.shape', 'hexagon'), ('collapse_model', 'fast'), ('material', 'gravel'),
+    ('container.vertices', [0.0, 0.0, 0.1, 0.0]), ('initial_heights', '/no/such.npy'),
+    ('frame_id', ''), ('step_on_pose', True)])
+def test_bad_parameters_are_refused_at_run_time(ros_context, executor, name, value):
+    node = make_simulator_node({}, context=ros_context)
+    executor.add_node(node)
+    sim, before = node.simulator, node.values
+    heights = np.array(sim.heights)
+    shape_first = ([Parameter('container.shape', value='polygon')]
+                   if name == 'container.vertices' else [])
+    results = node.set_parameters_atomically(shape_first + [Parameter(name, value=value)])
+    assert not results.successful
+    assert name in results.reason or name == 'step_on_pose'
+    assert node.simulator is sim and node.values == before
+    assert np.array_equal(sim.heights, heights)
+    assert node.get_parameter(name).value == before[name]
+
+
+def test_non_convex_polygon_refused_naming_vertices(ros_context, executor):
+    node = make_simulator_node({}, context=ros_context)
+    executor.add_node(node)
+    bad = [0.0, 0.0, 0.2, 0.0, 0.02, 0.02, 0.0, 0.2]     # a dart: not convex
+    r = node.set_parameters_atomically([Parameter('container.shape', value='polygon'),
+                                        Parameter('container.vertices', value=bad)])
+    assert not r.successful and 'container.vertices' in r.reason
+
+
+def test_good_parameter_changes_apply(ros_context, executor):
+    node = make_simulator_node({}, context=ros_context)
+    executor.add_node(node)
+    for _ in range(3):
+        node.step_once()
+    h = np.array(node.simulator.heights)
+    assert node.set_parameters([Parameter('material', value='sand')])[0].successful
+    assert node.simulator.material.name == 'sand'
+    assert np.array_equal(node.simulator.heights, h)        # same grid: heights kept
+    square = [-0.1, -0.1, 0.1, -0.1, 0.1, 0.1, -0.1, 0.1]
+    r = node.set_parameters_atomically([Parameter('container.shape', value='polygon'),
+                                        Parameter('container.vertices', value=square),
+                                        Parameter('resolution', value=0.01)])
+    assert r.successful, r.reason
+    c = node.simulator.container
+    assert (c.nx, c.ny, c.n_cells) == (20, 20, 400)
+    assert node.set_parameters([Parameter('rate_hz', value=200.0)])[0].successful
+
+
+def test_bad_quaternions_are_skipped_with_a_warning(ros_context, executor, spin_until):
+    node = make_simulator_node({'rate_hz': 100}, context=ros_context)
+    probe = Probe(ros_context, executor)
+    executor.add_node(node)
+    logs = []
+    probe.node.create_subscription(Log, '/rosout', logs.append, 100)
+    good = quaternion_from_tilt(0.0, 5.0)
+    assert spin_until(executor, lambda: (probe.send(good) or True) and node.gravity[0] > 0.05)
+    g = node.gravity
+    probe.send((float('nan'), 0.0, 0.0, 1.0))
+    probe.send((0.0, 0.0, 0.0, 0.0))
+    assert spin_until(executor, lambda: node.bad_poses >= 2)
+    steps = node.steps
+    assert spin_until(executor, lambda: node.steps > steps + 10)     # keeps stepping
+    assert node.gravity == g                                         # pose unchanged
+    assert spin_until(executor, lambda: any('quaternion' in m.msg and m.level == 30
+                                            for m in logs))
+
+
+def test_two_namespaces_are_independent(ros_context, executor, spin_until, layer_file):
+    layer = {'initial_heights': layer_file}
+    a = make_simulator_node(layer, namespace='/left', context=ros_context)
+    b = make_simulator_node(layer, namespace='/right', context=ros_context)
+    executor.add_node(a)
+    executor.add_node(b)
+    pa = Probe(ros_context, executor, namespace='/left')
+    pb = Probe(ros_context, executor, namespace='/right')
+    q = quaternion_from_tilt(0.0, 25.0)
+    assert spin_until(executor, lambda: (pa.send(q) or True) and a.gravity[0] > 0.4)
+    steps = a.steps
+    assert spin_until(executor, lambda: a.steps > steps + 20 and pa.fields and pb.fields)
+    assert b.gravity == (0.0, 0.0, -1.0)
+    assert not np.array_equal(a.simulator.heights, b.simulator.heights)
+    assert np.array_equal(b.simulator.heights, b.simulator.scene.initial)   # untouched
+    assert pb.fields[-1].header.frame_id == 'container'
+    assert pa.node.count_publishers('/left/gib/height_field') == 1
+
+
+def test_reset_service_restores_the_initial_heights(ros_context, executor, spin_until):
+    node = make_simulator_node({}, context=ros_context)
+    executor.add_node(node)
+    client_node = rclpy.create_node('reset_client', context=ros_context)
+    executor.add_node(client_node)
+    initial = np.array(node.simulator.heights)
+    probe = Probe(ros_context, executor)
+    q = quaternion_from_tilt(0.0, 30.0)
+    assert spin_until(executor, lambda: (probe.send(q) or True) and node.gravity[0] > 0.3)
+    steps = node.steps
+    assert spin_until(executor, lambda: node.steps > steps + 20)
+    assert not np.array_equal(node.simulator.heights, initial)
+    probe.send((0.0, 0.0, 0.0, 1.0))
+    assert spin_until(executor, lambda: node.gravity == pytest.approx((0.0, 0.0, -1.0)))
+    client = client_node.create_client(Trigger, 'gib/reset')
+    assert spin_until(executor, client.service_is_ready)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(executor, future.done)
+    assert future.result().success
+    assert node.simulator.volume == pytest.approx(node.simulator.initial_volume)
+    assert node.simulator.spilled == 0.0
+
+
+def test_keepalive_republishes_an_unchanged_field(ros_context, executor, spin_until,
+                                                  layer_file):
+    node = make_simulator_node({'initial_heights': layer_file, 'keepalive_s': 0.2,
+                                'rate_hz': 100}, context=ros_context)   # level: never moves
+    probe = Probe(ros_context, executor)
+    executor.add_node(node)
+    assert spin_until(executor, lambda: node.steps >= 100)
+    # 100 steps of 10 ms with no change: about 1 s / 0.2 s keep-alives, far below 100
+    assert 2 <= len(probe.fields) < 30
