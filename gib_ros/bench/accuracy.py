@@ -19,8 +19,9 @@ Scenes (fried rice, the default 0.13 m skillet, 5e-4 m^3):
 Model rows: error = metrics.shape_error against the reference remapped onto the model's
 grid; max_slope_deg on the model grid (8 neighbours, against true horizontal at the final
 gravity); settle_frames / settle_s / steps_per_s from metrics.settle_simulator. Reference
-rows ("reference" at coarser grids) use relaxation iterations as frames. Spill is not
-modelled by the reference (closed walls); spilled volume counts as error.
+rows ("reference" at coarser grids) use relaxation iterations as frames. The reference
+pours material above the wall at the rim out, as the core does (reference.settle
+wall_height); the shape error compares what stays in the skillet.
 """
 from __future__ import annotations
 
@@ -87,10 +88,11 @@ def resolution_for_vertices(n, base=None):
     return best[1], best[2]
 
 
-def _ref_settle(h, grid, material, gravity, tol):
+def _ref_settle(h, grid, material, gravity, tol, wall_height):
     b = None if gravity[0] == 0.0 and gravity[1] == 0.0 else bottom_from_gravity(grid, gravity)
     return settle(h, grid.mask, grid.resolution, material.angle_of_repose_deg, b=b,
-                  friction_angle_deg=material.friction_angle_deg, tol=tol)
+                  friction_angle_deg=material.friction_angle_deg, tol=tol,
+                  wall_height=wall_height)
 
 
 def reference_run(name, resolution, tol=REF_TOL):
@@ -99,16 +101,17 @@ def reference_run(name, resolution, tol=REF_TOL):
     seconds, converged)."""
     scene = Scene.from_dict({"resolution": resolution, "initial": scene_initial(name)})
     grid, mat = Grid.of(scene.container), scene.material
+    wall = scene.container.wall_height
     h = np.array(scene.initial)
     t0 = time.perf_counter()
     if name == "spike":
-        h, it, ok = _ref_settle(h, grid, mat, tilt_gravity(0.0), tol)
+        h, it, ok = _ref_settle(h, grid, mat, tilt_gravity(0.0), tol, wall)
     elif name == "tilt_held":
-        h, it, ok = _ref_settle(h, grid, mat, tilt_gravity(TILT_DEG), tol)
+        h, it, ok = _ref_settle(h, grid, mat, tilt_gravity(TILT_DEG), tol, wall)
     else:
         it, ok = 0, True
         for a in TILT_STEPS_DEG:
-            h, n, done = _ref_settle(h, grid, mat, tilt_gravity(a), tol)
+            h, n, done = _ref_settle(h, grid, mat, tilt_gravity(a), tol, wall)
             it, ok = it + n, ok and done
     return h, grid, it, time.perf_counter() - t0, ok
 

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-__all__ = ["Grid", "relax_step", "settle", "cone_heights",
+__all__ = ["Grid", "relax_step", "settle", "rim_of", "cone_heights",
            "cone_apex_height", "resample", "bottom_from_gravity", "cell_centres",
            "stencil_offsets"]
 
@@ -160,11 +160,22 @@ def relax_step(h, mask, dx, angle_deg, b=None, stencil=16, friction_angle_deg=No
     return new, float(np.max(np.abs(d))) if d.size else 0.0
 
 
+def rim_of(mask) -> np.ndarray:
+    """Inside cells with an axis neighbour outside the mask (or off the grid): where material
+    above the wall pours out (the same rule as the core's Container.rim)."""
+    m = np.pad(np.asarray(mask, dtype=bool), 1, constant_values=False)
+    inner = m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
+    return m[1:-1, 1:-1] & ~inner
+
+
 def settle(h, mask, dx, angle_deg, b=None, tol=1e-7, max_iter=100_000, stencil=16,
-           friction_angle_deg=None, rate=1.9):
+           friction_angle_deg=None, rate=1.9, wall_height=None):
     """Relax to convergence. Stops when one iteration moves less than tol of the volume
     (sum |change| / sum h, dimensionless) or after max_iter iterations.
 
+    wall_height (m) or None: with a finite wall, after every iteration material above
+    wall_height at the rim cells (rim_of) pours out (notes §II.B: spilled, not lost; the
+    spilled volume is (sum h_in - sum h_out) dx^2). None: walls of unlimited height.
     The tail of the relaxation decays geometrically (on a 0.004 m skillet grid the remaining
     L1 distance to the end state is about 700 times the last iteration's change), so the
     default tol = 1e-7 leaves the shape within about 1e-4 of volume (L1) of its limit.
@@ -172,11 +183,14 @@ def settle(h, mask, dx, angle_deg, b=None, tol=1e-7, max_iter=100_000, stencil=1
     """
     mask = np.asarray(mask, dtype=bool)
     cur = np.where(mask, np.asarray(h, dtype=float), 0.0)
+    rim = None if wall_height is None else rim_of(mask)
     total = float(cur.sum())
     if total == 0.0:
         return cur, 0, True
     for it in range(1, max_iter + 1):
         new, _ = relax_step(cur, mask, dx, angle_deg, b, stencil, friction_angle_deg, rate)
+        if rim is not None:
+            new[rim] = np.minimum(new[rim], wall_height)
         moved = float(np.abs(new - cur).sum())
         cur = new
         if moved < tol * total:
