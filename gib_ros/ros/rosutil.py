@@ -30,9 +30,23 @@ def descriptor(spec):
 
 def declare_specs(node, specs):
     """Declare every parameter of ``specs``; return {name: value} as set (overrides applied)."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from .params import ParamError
     values = {}
     for spec in specs:
-        p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        try:
+            p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            given = getattr(node, '_parameter_overrides', {}).get(spec.name)
+            got = '' if given is None else ', got %r' % (given.value,)
+            if isinstance(exc, InvalidParameterTypeException):
+                kind = ('a list of floats' if isinstance(spec.default, list)
+                        else 'a ' + type(spec.default).__name__)
+                raise ParamError(spec.name, 'must be %s%s' % (kind, got)) from None
+            if spec.range is not None:
+                raise ParamError(spec.name, 'must lie in [%g, %g]%s'
+                                 % (spec.range[0], spec.range[1], got)) from None
+            raise ParamError(spec.name, one_line(exc)) from None
         values[spec.name] = p.value
     return values
 

@@ -73,9 +73,13 @@ class GibSimulatorNode(Node):
                  parameter_overrides=None):
         super().__init__(node_name, namespace=namespace, context=context,
                          parameter_overrides=parameter_overrides)
-        self._lock = threading.RLock()
-        self._values = declare_specs(self, SIMULATOR_PARAMS)
-        self._sim = build_simulator(self._values)
+        try:
+            self._lock = threading.RLock()
+            self._values = declare_specs(self, SIMULATOR_PARAMS)
+            self._sim = build_simulator(self._values)
+        except Exception:
+            self.destroy_node()
+            raise
         self._gravity = LEVEL_GRAVITY
         self._pose_changed = True      # publish the first step
         self._last_field_ns = None

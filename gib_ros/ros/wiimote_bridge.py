@@ -39,8 +39,12 @@ class WiimoteBridgeNode(Node):
                  parameter_overrides=None, stream=None):
         super().__init__(node_name, namespace=namespace, context=context,
                          parameter_overrides=parameter_overrides)
-        self._values = declare_specs(self, BRIDGE_PARAMS)
-        check_bridge(self._values)
+        try:
+            self._values = declare_specs(self, BRIDGE_PARAMS)
+            check_bridge(self._values)
+        except Exception:
+            self.destroy_node()
+            raise
         v = self._values
         self._lock = threading.Lock()
         self._up = tilt.LEVEL
