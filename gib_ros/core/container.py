@@ -1,0 +1,174 @@
+"""§II.A Container and GIB: a convex polygon bottom, vertical walls, a square grid.
+
+The GIB is a height field h (m) on a square grid of cell size ``resolution`` (m) laid over
+the container's bottom. Cells whose centres lie outside the polygon hold nothing, ever.
+Eq. 1 of the paper, V = sum f(x, y), is :meth:`Container.volume` with f = h * dx^2.
+
+Grid layout (shared with the ROS image, see README): ``heights[row, col]``, row 0 at the
+smallest y, column 0 at the smallest x; ``origin`` is the (x, y) of the centre of cell
+[0, 0]. The grid is centred on the polygon's bounding box, so a symmetric polygon gets a
+symmetric mask.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SceneError
+
+#: A grid larger than this many cells (bounding box) is refused: the simulator keeps a few
+#: float64 arrays of the grid and is meant to run at interactive rates.
+MAX_GRID_CELLS = 4_000_000
+
+#: Neighbour offsets (drow, dcol): the 4 axis neighbours, then the 4 diagonals.
+AXIS_OFFSETS = ((0, 1), (0, -1), (1, 0), (-1, 0))
+DIAGONAL_OFFSETS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def _finite_positive(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise SceneError(name, f"must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise SceneError(name, f"must be a finite number > 0, got {value!r}")
+    return v
+
+
+def regular_polygon(radius: float, sides: int = 64, centre=(0.0, 0.0)) -> np.ndarray:
+    """Vertices (sides x 2, m) of a regular polygon inscribed in a circle: a round skillet."""
+    radius = _finite_positive("container.radius", radius)
+    if int(sides) != sides or sides < 3:
+        raise SceneError("container.sides", f"must be an integer >= 3, got {sides!r}")
+    a = np.linspace(0.0, 2.0 * math.pi, int(sides), endpoint=False)
+    return np.column_stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)])
+
+
+def _validate_polygon(vertices) -> np.ndarray:
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise SceneError("container.vertices", "must be a list of [x, y] pairs in metres") from None
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise SceneError("container.vertices",
+                         f"must be a list of [x, y] pairs, got an array of shape {v.shape}")
+    if len(v) < 3:
+        raise SceneError("container.vertices", f"needs at least 3 vertices, got {len(v)}")
+    if not np.all(np.isfinite(v)):
+        raise SceneError("container.vertices", "contains a NaN or infinite coordinate")
+    edges = np.roll(v, -1, axis=0) - v
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    scale = float(np.max(lengths))
+    if scale == 0.0 or np.any(lengths <= 1e-12 * scale):
+        raise SceneError("container.vertices", "has repeated (coincident) consecutive vertices")
+    area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    if abs(area2) <= 1e-9 * scale * scale:
+        raise SceneError("container.vertices", "is degenerate: the polygon has no area")
+    if area2 < 0:                       # make it counter-clockwise
+        v = v[::-1].copy()
+        edges = np.roll(v, -1, axis=0) - v
+    cross = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    if np.any(cross < -1e-12 * scale * scale):
+        raise SceneError("container.vertices",
+                         "is not convex (the paper's container bottom is a convex polygon, §II.A)")
+    # A convex polygon winds once: the turning angles must add up to 2 pi.
+    turn = np.arctan2(cross, np.sum(edges * np.roll(edges, -1, axis=0), axis=1))
+    if abs(float(np.sum(turn)) - 2.0 * math.pi) > 1e-6:
+        raise SceneError("container.vertices", "is not a simple convex polygon (it winds more than once)")
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Container:
+    """The fixed model: polygon, walls and grid. Build with :meth:`Container.build`.
+
+    Attributes: ``vertices`` (N x 2, m, counter-clockwise), ``wall_height`` (m),
+    ``resolution`` (cell size dx, m), ``nx`` columns, ``ny`` rows, ``origin`` (x, y of the
+    centre of cell [0, 0], m), ``mask`` (bool ny x nx, cell centre inside the polygon),
+    ``rim`` (inside cells next to a wall, where material can pour out), ``centre`` (the
+    polygon's centroid, m), ``x`` and ``y`` (cell-centre coordinates, m, 1-D).
+    """
+
+    vertices: np.ndarray
+    wall_height: float
+    resolution: float
+    nx: int
+    ny: int
+    origin: tuple
+    mask: np.ndarray
+    rim: np.ndarray
+    centre: tuple
+    x: np.ndarray
+    y: np.ndarray
+    neighbour_inside: dict = field(repr=False)
+
+    @classmethod
+    def build(cls, vertices, wall_height: float, resolution: float) -> "Container":
+        """Validate and grid a container; SceneError naming the bad field otherwise."""
+        v = _validate_polygon(vertices)
+        wall_height = _finite_positive("container.wall_height", wall_height)
+        dx = _finite_positive("resolution", resolution)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        nx = max(1, int(math.ceil((hi[0] - lo[0]) / dx - 1e-9)))
+        ny = max(1, int(math.ceil((hi[1] - lo[1]) / dx - 1e-9)))
+        if nx * ny > MAX_GRID_CELLS:
+            raise SceneError("resolution", f"{dx} m gives a grid of {nx} x {ny} = {nx * ny} cells, "
+                                           f"more than the limit of {MAX_GRID_CELLS}")
+        mid = (lo + hi) / 2.0
+        x = mid[0] + (np.arange(nx) - (nx - 1) / 2.0) * dx
+        y = mid[1] + (np.arange(ny) - (ny - 1) / 2.0) * dx
+        mask = points_in_convex_polygon(v, x[None, :], y[:, None])
+        if not mask.any():
+            raise SceneError("resolution", f"{dx} m is too coarse: no cell centre lies inside the container")
+        inside = {}
+        padded = np.pad(mask, 1, constant_values=False)
+        for dr, dc in AXIS_OFFSETS + DIAGONAL_OFFSETS:
+            inside[(dr, dc)] = padded[1 + dr:1 + dr + ny, 1 + dc:1 + dc + nx] & mask
+        rim = mask & ~np.logical_and.reduce([inside[o] for o in AXIS_OFFSETS])
+        area2 = v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]
+        cx = float(np.sum((v[:, 0] + np.roll(v[:, 0], -1)) * area2) / (3.0 * np.sum(area2)))
+        cy = float(np.sum((v[:, 1] + np.roll(v[:, 1], -1)) * area2) / (3.0 * np.sum(area2)))
+        for arr in (v, mask, rim, x, y, *inside.values()):
+            arr.setflags(write=False)
+        return cls(vertices=v, wall_height=wall_height, resolution=dx, nx=nx, ny=ny,
+                   origin=(float(x[0]), float(y[0])), mask=mask, rim=rim, centre=(cx, cy),
+                   x=x, y=y, neighbour_inside=inside)
+
+    @property
+    def shape(self) -> tuple:
+        """(rows, columns) = (ny, nx) of every height array."""
+        return (self.ny, self.nx)
+
+    @property
+    def cell_area(self) -> float:
+        """Area of one cell, dx^2 (m^2)."""
+        return self.resolution * self.resolution
+
+    @property
+    def n_cells(self) -> int:
+        """Grid vertices inside the container (the paper's Table I "vertices")."""
+        return int(self.mask.sum())
+
+    def volume(self, heights: np.ndarray) -> float:
+        """Eq. 1: V = sum over the container of f(x, y) = h(x, y) * dx^2 (m^3)."""
+        return float(np.sum(heights[self.mask])) * self.cell_area
+
+    def grid_xy(self) -> tuple:
+        """Cell-centre coordinate arrays X, Y (ny x nx, m)."""
+        return np.meshgrid(self.x, self.y)
+
+
+def points_in_convex_polygon(vertices: np.ndarray, px, py) -> np.ndarray:
+    """Boolean array: which points (broadcast px, py) lie inside a CCW convex polygon.
+
+    Points on an edge count as inside (a tolerance of 1e-9 of the polygon's size).
+    """
+    v = np.asarray(vertices, dtype=float)
+    scale = float(np.max(np.ptp(v, axis=0)))
+    inside = np.ones(np.broadcast(px, py).shape, dtype=bool)
+    for (x0, y0), (x1, y1) in zip(v, np.roll(v, -1, axis=0)):
+        ex, ey = x1 - x0, y1 - y0
+        inside &= ex * (py - y0) - ey * (px - x0) >= -1e-9 * scale * math.hypot(ex, ey)
+    return inside

@@ -1,0 +1,51 @@
+"""What a step reports: collapse events (§III.E) and the step result."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass(frozen=True)
+class CollapseEvent:
+    """One collapse (proposed model: one final vertex candidate P with R < 1, §III.E;
+    conventional model: the cells one frame's passes moved, §II.C).
+
+    x, y: position of P, or the centre of the moved cells (m, container frame);
+    apex_height: h at P before the collapse (m); radius: of the collapse area (m);
+    ratio: R = V_GIB / V_p (eqs. 4, 5), None for the conventional model (it has no R);
+    volume: GIB volume the collapse moves (m^3); steps: frames it takes (the progress
+    knob, §III.B) or passes per frame for the conventional model; model: "ts" | "local".
+    """
+
+    x: float
+    y: float
+    apex_height: float
+    radius: float
+    ratio: float | None
+    volume: float
+    steps: int
+    model: str
+    kind: str = "collapse"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict; a missing ratio is None (JSON null)."""
+        d = asdict(self)
+        if d["ratio"] is not None and not math.isfinite(d["ratio"]):
+            d["ratio"] = None
+        return d
+
+
+@dataclass
+class StepResult:
+    """What one :meth:`Simulator.step` did.
+
+    events: collapses started in this step; spilled_volume: m^3 poured over the rim in
+    this step; moved: whether any height changed; volume: m^3 left in the container;
+    idle: the step found nothing to do and skipped the work.
+    """
+
+    events: list = field(default_factory=list)
+    spilled_volume: float = 0.0
+    moved: bool = False
+    volume: float = 0.0
+    idle: bool = False

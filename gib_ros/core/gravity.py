@@ -1,0 +1,80 @@
+"""Orientation of the container, gravity in its frame, and the tilted bottom b(x, y).
+
+Frames (REP 103): the container frame has x, y on its bottom and z along the walls; the
+world frame has z up. A pose's orientation maps container vectors to world vectors, so
+gravity in the container frame is ``R^T (0, 0, -1)``.
+
+The tilted bottom (paper notes, §II.B): gravity acts on the potential ``phi = h + b`` with
+``b(x, y) = (u_x (x - x_c) + u_y (y - y_c)) / u_z``, where ``u = -g / |g|`` is "up" in the
+container frame and (x_c, y_c) the container centre. ``u_z * phi`` is the true elevation of
+the GIB surface, so slopes of ``phi`` are slopes against true horizontal (exact for the
+bare bottom, tan(tilt); a small-slope reading for the GIB's own surface).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+LEVEL_GRAVITY = (0.0, 0.0, -1.0)
+
+#: Past this tilt (deg) the container is on its side or upside down: all the GIB pours out.
+TIPPED_OVER_DEG = 89.0
+
+
+def unit_gravity(g) -> np.ndarray:
+    """Unit gravity vector from any vector of finite, non-zero length (ValueError otherwise)."""
+    v = np.asarray(g, dtype=float).reshape(-1)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"gravity must be 3 finite numbers, got {g!r}")
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise ValueError(f"gravity must have a non-zero length, got {g!r}")
+    return v / n
+
+
+def gravity_from_quaternion(x: float, y: float, z: float, w: float) -> np.ndarray:
+    """Unit gravity in the container frame for an orientation (container -> z-up world).
+
+    The quaternion need not be normalised; a NaN or near-zero one raises ValueError.
+    """
+    q = np.array([x, y, z, w], dtype=float)
+    n = float(np.linalg.norm(q)) if np.all(np.isfinite(q)) else float("nan")
+    if not math.isfinite(n) or n < 1e-6:
+        raise ValueError(f"orientation quaternion must be finite and non-zero, got {(x, y, z, w)}")
+    x, y, z, w = q / n
+    # Third row of the rotation matrix R(q) is R^T e_z; gravity is minus that.
+    up = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+    return -up / np.linalg.norm(up)
+
+
+def quaternion_from_tilt(roll_deg: float, pitch_deg: float) -> tuple:
+    """Quaternion (x, y, z, w) of R = Ry(pitch) Rx(roll) (ROS fixed-axis RPY, yaw 0)."""
+    r, p = math.radians(roll_deg) / 2.0, math.radians(pitch_deg) / 2.0
+    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+    return (sr * cp, cr * sp, -sr * sp, cr * cp)
+
+
+def tilt_from_gravity(g) -> tuple:
+    """(roll_deg, pitch_deg) of the container, the inverse of :func:`quaternion_from_tilt`."""
+    u = -unit_gravity(g)
+    roll = math.atan2(u[1], u[2])
+    pitch = math.atan2(-u[0], math.hypot(u[1], u[2]))
+    return (math.degrees(roll), math.degrees(pitch))
+
+
+def tilt_angle_deg(g) -> float:
+    """Angle (deg) between the container's z axis and true up."""
+    u = -unit_gravity(g)
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(u[2])))))
+
+
+def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre) -> np.ndarray | None:
+    """b(x, y) (m, container-normal units) of the tilted bottom; None if tipped over.
+
+    ``x`` (1-D, columns) and ``y`` (1-D, rows) are cell-centre coordinates (m).
+    """
+    u = -unit_gravity(g)
+    if u[2] <= math.cos(math.radians(TIPPED_OVER_DEG)):
+        return None
+    return (u[0] * (x[None, :] - centre[0]) + u[1] * (y[:, None] - centre[1])) / u[2]

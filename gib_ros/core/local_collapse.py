@@ -1,0 +1,95 @@
+"""§II.C The conventional collapse: local, sequential, in place (the paper's baseline).
+
+For every observed cell o, s1 and s2 are its two axis neighbours on the side of the
+container centre (Fig. 3): the x neighbour towards the centre and the y neighbour towards
+the centre. With d_s = phi(s) - phi(o) and the threshold t:
+
+a) d_s1 > t and d_s2 > t: o, s1 and s2 are set to their mean;
+b) d_s1 > t only: o and s1 to their mean;  c) d_s2 > t only: o and s2 to their mean;
+d) otherwise nothing.
+
+Readings (paper notes): the paper's ``h_{s2} > t`` means ``d_{s2} > t``; "set to the
+average" sets *every* cell taking part to the mean, which conserves volume (the formula
+printed for o alone would create material); t = dx tan(theta) ties the resting slope to
+the grid; a frame runs ``passes`` full passes in row-major scan order, updating in place,
+so the result depends on the scan order. Material only moves away from the centre, which is
+the model's own limitation (kept: this is the baseline).
+
+We apply it to the potential phi = h + b so that it works in a tilted container too
+(on a level container b = 0 and this is exactly the paper's rule). A cell can only give
+the material it holds: a neighbour s gives min(h_s, phi_s - mean) to o.
+
+The loop is plain Python over Python lists (the rule is sequential by definition); a pass
+that changes nothing ends the frame early.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class LocalCollapse:
+    """The §II.C rule bound to one container (its scan order and neighbour table)."""
+
+    model = "local"
+
+    def __init__(self, container):
+        self.container = container
+        ny, nx = container.shape
+        cx, cy = container.centre
+        mask = container.mask
+        order, s1, s2 = [], [], []
+        for i in range(ny):
+            sy = 0 if abs(container.y[i] - cy) < 1e-12 else (1 if container.y[i] > cy else -1)
+            for j in range(nx):
+                if not mask[i, j]:
+                    continue
+                sx = 0 if abs(container.x[j] - cx) < 1e-12 else (1 if container.x[j] > cx else -1)
+                a = (i, j - sx) if sx else None
+                c = (i - sy, j) if sy else None
+                order.append(i * nx + j)
+                s1.append(a[0] * nx + a[1] if a and mask[a] else -1)
+                s2.append(c[0] * nx + c[1] if c and mask[c] else -1)
+        self._table = list(zip(order, s1, s2))
+
+    def step(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
+        """Run ``passes`` sequential passes on ``h`` in place. Returns (moved_volume_m3, changed mask)."""
+        dx = self.container.resolution
+        t = dx * tan_repose
+        flat_h = h.ravel().tolist()
+        flat_b = b.ravel().tolist() if b is not None else [0.0] * len(flat_h)
+        before = h.copy()
+        moved = 0.0
+        for _ in range(passes):
+            pass_moved = 0.0
+            for o, a, c in self._table:
+                ho = flat_h[o]
+                po = ho + flat_b[o]
+                d1 = flat_h[a] + flat_b[a] - po if a >= 0 else -1.0
+                d2 = flat_h[c] + flat_b[c] - po if c >= 0 else -1.0
+                if d1 > t:
+                    if d2 > t:
+                        # all three to their mean; s1 may be below it and then receives
+                        mean = po + (d1 + d2) / 3.0
+                        g2 = min(flat_h[c], po + d2 - mean)
+                        g1 = max(min(flat_h[a], po + d1 - mean), -(ho + g2))
+                        flat_h[a] -= g1
+                        flat_h[c] -= g2
+                        give = g1 + g2
+                    else:
+                        give = min(flat_h[a], d1 / 2.0)
+                        flat_h[a] -= give
+                elif d2 > t:
+                    give = min(flat_h[c], d2 / 2.0)
+                    flat_h[c] -= give
+                else:
+                    continue
+                flat_h[o] = ho + give
+                pass_moved += give
+            moved += pass_moved
+            if pass_moved == 0.0:
+                break
+        if moved == 0.0:
+            return 0.0, None
+        h[...] = np.asarray(flat_h).reshape(h.shape)
+        np.maximum(h, 0.0, out=h)
+        return moved * self.container.cell_area, h != before
