@@ -1,0 +1,123 @@
+"""Where the methods fail (issue 4, item 4): the shipped defaults lie in the stable region,
+and on a level container the potential energy never rises (both models and the reference)."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from gib_ros.core import Scene, Simulator
+from gib_ros.core.metrics import potential_energy
+from gib_ros.core.reference import relax_step
+from gib_ros.bench.stability import classify, stability_table, LABELS
+
+COARSE = 0.026  # m: about 80 cells on the default skillet, keeps the property tests fast
+STABILITY_FAILURES = {"non-finite", "volume drift", "oscillation", "no settling"}
+
+
+def test_shipped_default_scene_is_stable():
+    """Scene.from_dict({}) is the TS model; it settles, conserves volume, never gains
+    energy and ends within SLOPE_TOL_DEG of the angle of repose."""
+    row = classify(Simulator(Scene.from_dict({})))
+    assert row["label"] == "stable", row
+
+
+def test_shipped_defaults_with_the_local_model_are_free_of_stability_failures():
+    row = classify(Simulator(Scene.from_dict({"collapse_model": "local"})))
+    assert not STABILITY_FAILURES & set(row["flags"]), row
+
+
+@pytest.mark.xfail(strict=True, reason="the §II.C rule compares only axis neighbours toward "
+                   "the centre, so its settled diagonal slopes exceed the angle of repose "
+                   "(45.8 deg against 40 on the default skillet)")
+def test_shipped_defaults_with_the_local_model_are_not_too_steep():
+    row = classify(Simulator(Scene.from_dict({"collapse_model": "local"})))
+    assert row["label"] == "stable", row
+
+
+def _level_scene(model, heights):
+    base = Scene.from_dict({"resolution": COARSE, "collapse_model": model,
+                            "initial": {"preset": "none"}})
+    h = np.where(base.container.mask, heights[:base.container.ny, :base.container.nx], 0.0)
+    return Scene.from_dict({"resolution": COARSE, "collapse_model": model,
+                            "initial": {"heights": h}})
+
+
+random_piles = arrays(np.float64, (12, 12), elements=st.floats(0.0, 0.06))
+
+
+def _assert_energy_never_rises(sim, frames=40):
+    c, rho = sim.container, sim.material.bulk_density
+    pe = potential_energy(sim.heights, c.resolution, rho)
+    for frame in range(frames):
+        res = sim.step(gravity=(0.0, 0.0, -1.0))
+        new = potential_energy(sim.heights, c.resolution, rho)
+        assert new <= pe * (1.0 + 1e-12) + 1e-300, (sim.collapse_model, frame, pe, new)
+        pe = new
+        if not res.moved:
+            break
+
+
+TS_OVERSHOOT = ("the TS collapse (§III.B) applies its Gaussian surface for all collapse_steps "
+                "frames, so next to a hollow it overshoots: on a level layer of 31 mm with a "
+                "3-cell notch it builds a 38 mm bump and the potential energy rises at frame 9")
+
+
+@pytest.mark.parametrize("model", [
+    pytest.param("ts", marks=pytest.mark.xfail(reason=TS_OVERSHOOT, strict=False)), "local"])
+@settings(max_examples=15, deadline=None)
+@given(heights=random_piles)
+def test_potential_energy_never_rises_on_a_level_container_models(model, heights):
+    _assert_energy_never_rises(Simulator(_level_scene(model, heights)))
+
+
+@pytest.mark.parametrize("model", [
+    pytest.param("ts", marks=pytest.mark.xfail(reason=TS_OVERSHOOT, strict=True)), "local"])
+def test_potential_energy_never_rises_next_to_a_notch(model):
+    """The smallest case hypothesis found: a level layer with a notch of three empty cells."""
+    h = np.full((12, 12), 0.03125)
+    h[7, 1] = h[7, 2] = h[8, 1] = 0.0
+    _assert_energy_never_rises(Simulator(_level_scene(model, h)))
+
+
+@settings(max_examples=25, deadline=None)
+@given(heights=random_piles, angle=st.floats(20.0, 50.0), stencil=st.sampled_from([8, 16]))
+def test_potential_energy_never_rises_on_a_level_container_reference(heights, angle, stencil):
+    mask = np.ones(heights.shape, dtype=bool)
+    mask[:2, :2] = mask[-2:, -3:] = False
+    h = np.where(mask, heights, 0.0)
+    pe = potential_energy(h, 0.01, 550.0)
+    for _ in range(60):
+        h, change = relax_step(h, mask, 0.01, angle, stencil=stencil)
+        new = potential_energy(h, 0.01, 550.0)
+        assert new <= pe * (1.0 + 1e-12) + 1e-300
+        pe = new
+        if change == 0.0:
+            break
+
+
+def test_classify_labels_a_broken_simulator():
+    """The labels are reachable: a fake simulator that gains volume, and one that never
+    stops moving, get the matching labels."""
+    real = Simulator(Scene.from_dict({"resolution": COARSE}))
+
+    class Gains:
+        container, material = real.container, real.material
+        initial_volume, spilled = real.volume, 0.0
+
+        def __init__(self):
+            self.heights = np.array(real.heights)
+
+        @property
+        def volume(self):
+            return float(self.heights.sum()) * self.container.cell_area
+
+        def step(self, gravity=None, dt=None):
+            self.heights = self.heights * 1.01
+            return type("R", (), {"moved": True})()
+
+    row = classify(Gains(), max_frames=20)
+    assert row["label"] == "volume drift" and "no settling" in row["flags"]
+    assert "oscillation" in row["flags"]               # growing heights gain energy too
+    assert set(row["flags"]) <= set(LABELS)
+    table = stability_table([dict(row, model="fake", factor="x", value=1)])
+    assert "| fake | x | 1 | volume drift |" in table
