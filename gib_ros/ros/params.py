@@ -170,7 +170,7 @@ BRIDGE_PARAMS = (
          'reading the next, so a piped file plays back in time.', range=(0.0, 3600.0)),
     Spec('imu.lowpass_alpha', 0.3, 'Low-pass weight of a new accepted Imu reading '
          '(1 = no filtering).', range=(0.001, 1.0)),
-    Spec('imu.tolerance', 0.15, 'Readings whose |a| is off 1 g by more than this fraction '
+    Spec('imu.tolerance', 0.15, 'Readings whose magnitude is off 1 g by more than this fraction '
          'are shaking and rejected.', range=(0.001, 10.0)),
     Spec('imu.axis_signs', [1.0, 1.0, 1.0], 'Sign applied to each accelerometer axis (x, y, '
          'z), each +1 or -1: Wiimote libraries disagree.'),
