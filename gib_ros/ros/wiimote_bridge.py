@@ -39,6 +39,7 @@ class WiimoteBridgeNode(Node):
                  parameter_overrides=None, stream=None):
         super().__init__(node_name, namespace=namespace, context=context,
                          parameter_overrides=parameter_overrides)
+        self._stop = threading.Event()
         try:
             self._values = declare_specs(self, BRIDGE_PARAMS)
             check_bridge(self._values)
@@ -51,7 +52,6 @@ class WiimoteBridgeNode(Node):
         self.accepted = 0          # input lines / Imu readings used
         self.bad_inputs = 0        # lines / readings skipped
         self.end_of_input = False  # stdin source: the stream ended
-        self._stop = threading.Event()
         self._pub = self.create_publisher(PoseStamped, 'container/pose', QOS_POSE)
         self._timer = self.create_timer(1.0 / v['rate_hz'], self.publish_pose)
         self._thread = None
