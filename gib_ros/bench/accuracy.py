@@ -7,8 +7,11 @@ Run: ``python -m gib_ros.bench.accuracy [--quick] [--chart docs/speed_vs_accurac
 
 Scenes (fried rice, the default 0.13 m skillet, 5e-4 m^3):
 
-* ``spike``: everything on the centre cell(s) of a level skillet; reference: the
-  relaxation of the same spike (close to the analytic cone, test_reference.py).
+* ``spike``: everything on the centre cell(s) of a level skillet; reference: the analytic
+  settled cone (reference.cone_heights, apex at the centre, the angle of repose, the same
+  volume), the one shape known exactly. The relaxation's own rows ("reference") are
+  measured against it too (on the skillet it settles a spike within about 3.5 % L1 of the
+  cone, test_reference.py).
 * ``tilt_held``: the default pile (flanks 20 deg above the angle of repose) in a skillet
   tilted by TILT_DEG about y and held; reference: relaxation on h + b with bottom sliding
   past the friction angle.
@@ -33,19 +36,20 @@ import numpy as np
 
 from ..core import Scene, Simulator
 from ..core.metrics import max_slope_deg, settle_simulator, shape_error
-from ..core.reference import Grid, bottom_from_gravity, settle
+from ..core.reference import Grid, bottom_from_gravity, cell_centres, cone_heights, settle
 
 TABLE_I_VERTICES = (317, 529, 901, 1343)   # paper Table I
 FINER_VERTICES = (2100,)
 TILT_DEG = 25.0                            # > fried rice friction 18 deg, < repose 40 deg
 RAMP_S = 1.0
 DT = 1.0 / 60.0
-TILT_STEPS_DEG = (10.0, 20.0, 25.0, 20.0, 10.0, 0.0)
+TILT_STEPS_DEG = (20.0, 25.0, 10.0, 0.0)
 TS_STEPS = (1, 3, 10, 30)                  # material collapse_steps (§III.B progress knob)
 LOCAL_PASSES = (1, 4, 16)                  # material local_passes (§II.C passes per frame)
 SCENES = ("spike", "tilt_held", "tilt_back")
 VOLUME = 5e-4                              # m^3
 REF_TOL = 1e-6                             # reference stop: iteration moves < 1e-6 of volume
+REF_FACTOR = 1.5                           # reference cell = finest model cell / REF_FACTOR
 
 
 def tilt_gravity(deg):
@@ -116,6 +120,19 @@ def reference_run(name, resolution, tol=REF_TOL):
     return h, grid, it, time.perf_counter() - t0, ok
 
 
+def truth(name, resolution):
+    """(heights, Grid) a scene is measured against at cell size resolution (m): the analytic
+    cone for the spike, the settled relaxation otherwise (see the module docstring)."""
+    if name != "spike":
+        h, g, _, _, _ = reference_run(name, resolution)
+        return h, g
+    scene = Scene.from_dict({"resolution": resolution, "initial": scene_initial(name)})
+    g = Grid.of(scene.container)
+    x, y = cell_centres(g)
+    return cone_heights(g.mask, x, y, scene.container.centre, VOLUME,
+                        scene.material.angle_of_repose_deg), g
+
+
 def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
     """Run one model on one scene at one resolution against ref = (heights, Grid)."""
     mat = ({"preset": "fried_rice", "collapse_steps": setting} if model == "ts"
@@ -139,9 +156,10 @@ def run_accuracy(quick: bool = False, log=None) -> list[dict]:
     """All rows of the speed-against-accuracy benchmark (module docstring).
 
     quick=True: ts (collapse_steps 1, 10) and local (local_passes 4) at 317 and 529
-    vertices, the spike and tilt_held scenes, reference at dx / 2 of the finer model grid
-    (seconds). Full: TS_STEPS and LOCAL_PASSES at the Table I sizes and FINER_VERTICES, all
-    three scenes, reference at half the finest model cell (minutes). log: a callable for
+    vertices, the spike and tilt_held scenes (seconds). Full: TS_STEPS and LOCAL_PASSES at
+    the Table I sizes and FINER_VERTICES, all three scenes, the relaxation also at the
+    three smallest Table I grids (minutes). The truth (function truth) is computed at the
+    finest model cell / REF_FACTOR. log: a callable for
     progress lines (e.g. print), or None.
     Each row: {"model", "vertices", "setting", "scene", "error", "max_slope_deg",
     "settle_frames", "settle_s", "steps_per_s"} plus "settled", "spilled" (m^3) and
@@ -160,28 +178,30 @@ def run_accuracy(quick: bool = False, log=None) -> list[dict]:
         max_frames, max_seconds = 1500, 10.0
         ref_vertices = TABLE_I_VERTICES[:3]
     res = {n: resolution_for_vertices(n)[0] for n in vertices}
-    ref_dx = min(res.values()) / 2.0
+    ref_dx = min(res.values()) / REF_FACTOR
     rows = []
     for name in scenes:
-        h_ref, g_ref, it, secs, ok = reference_run(name, ref_dx)
-        say(f"reference {name}: dx {ref_dx * 1e3:.2f} mm, {int(g_ref.mask.sum())} cells, "
-            f"{it} iterations, {secs:.1f} s, converged {ok}")
-        for n in ref_vertices:
-            hc, gc, itc, sc, okc = reference_run(name, res[n])
-            _, g = scene_gravity(name)
+        t0 = time.perf_counter()
+        ref = truth(name, ref_dx)
+        say(f"truth {name}: {'analytic cone' if name == 'spike' else 'relaxation'} at dx "
+            f"{ref_dx * 1e3:.2f} mm, {int(ref[1].mask.sum())} cells, "
+            f"{time.perf_counter() - t0:.1f} s")
+        _, g = scene_gravity(name)
+        for dx in [res[n] for n in ref_vertices] + ([ref_dx] if name == "spike" else []):
+            hc, gc, itc, sc, okc = reference_run(name, dx)
             b = None if g[0] == 0.0 else bottom_from_gravity(gc, g)
             rows.append({"model": "reference", "vertices": int(gc.mask.sum()),
-                         "setting": round(res[n] * 1e3, 2), "scene": name,
-                         "error": shape_error(hc, gc, h_ref, g_ref),
+                         "setting": round(dx * 1e3, 2), "scene": name,
+                         "error": shape_error(hc, gc, *ref),
                          "max_slope_deg": max_slope_deg(hc, gc.mask, gc.resolution, b),
                          "settle_frames": itc, "settle_s": sc,
                          "steps_per_s": itc / sc if sc > 0 else float("inf"),
-                         "settled": okc, "spilled": 0.0, "resolution": res[n]})
+                         "settled": okc, "spilled": 0.0, "resolution": dx})
             say(_line(rows[-1]))
         for model, values in settings.items():
             for setting in values:
                 for n in vertices:
-                    rows.append(model_row(model, setting, name, res[n], (h_ref, g_ref),
+                    rows.append(model_row(model, setting, name, res[n], ref,
                                           max_frames, max_seconds))
                     say(_line(rows[-1]))
     return rows

@@ -187,12 +187,24 @@ def settle(h, mask, dx, angle_deg, b=None, tol=1e-7, max_iter=100_000, stencil=1
     total = float(cur.sum())
     if total == 0.0:
         return cur, 0, True
+    ny, nx = cur.shape
     for it in range(1, max_iter + 1):
-        new, _ = relax_step(cur, mask, dx, angle_deg, b, stencil, friction_angle_deg, rate)
+        # Only cells within 2 of a wet cell can change (the farthest stencil pair is 2 cells
+        # away and dry cells give nothing), so the update runs on that window: exact.
+        rows = np.flatnonzero(cur.any(axis=1))
+        cols = np.flatnonzero(cur.any(axis=0))
+        if rows.size == 0:
+            return cur, it, True
+        win = (slice(max(rows[0] - 2, 0), min(rows[-1] + 3, ny)),
+               slice(max(cols[0] - 2, 0), min(cols[-1] + 3, nx)))
+        old = cur[win]
+        new, _ = relax_step(old, mask[win], dx, angle_deg, None if b is None else b[win],
+                            stencil, friction_angle_deg, rate)
         if rim is not None:
-            new[rim] = np.minimum(new[rim], wall_height)
-        moved = float(np.abs(new - cur).sum())
-        cur = new
+            r = rim[win]
+            new[r] = np.minimum(new[r], wall_height)
+        moved = float(np.abs(new - old).sum())
+        cur[win] = new
         if moved < tol * total:
             return cur, it, True
     return cur, max_iter, False
