@@ -101,3 +101,33 @@ def test_settle_simulator_waits_for_the_end_of_a_schedule():
     sim = _FakeSim(2)
     run = settle_simulator(sim, k=2, schedule=[(0.1, 0.0, -1.0)] * 10)
     assert run.settled and run.frames == 2 and sim.frame == 12
+
+
+def test_error_against_reference_of_the_default_scene(tmp_path):
+    """The function resolution:auto calls: a finite error for the shipped default, zero-ish
+    for a scene that starts as the reference's own settled state."""
+    from gib_ros.core import Scene, Simulator
+    from gib_ros.core.metrics import error_against_reference, reference_settled
+    d = {"resolution": 0.026}
+    err = error_against_reference(d)
+    assert 0.0 <= err < 2.0
+    det = error_against_reference(d, details=True)
+    assert det["error"] == pytest.approx(err) and det["settled"]
+    # start from a settled, flat layer: the model does nothing, the reference does nothing
+    flat = Simulator(Scene.from_dict({**d, "initial": {"preset": "flat", "volume": 5e-4}}))
+    assert error_against_reference(flat, ref_resolution=0.026) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_quick_accuracy_rows_and_chart(tmp_path):
+    from gib_ros.bench.accuracy import pareto_front, run_accuracy, write_chart
+    rows = run_accuracy(quick=True)
+    keys = {"model", "vertices", "setting", "scene", "error", "max_slope_deg",
+            "settle_frames", "settle_s", "steps_per_s"}
+    assert rows and all(keys <= set(r) for r in rows)
+    assert {r["model"] for r in rows} == {"ts", "local", "reference"}
+    assert all(math.isfinite(r["error"]) and r["error"] >= 0.0 for r in rows)
+    assert {317, 529} <= {r["vertices"] for r in rows}
+    path = write_chart(rows, str(tmp_path / "chart.png"))
+    with open(path, "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    assert pareto_front([(1.0, 1.0), (2.0, 0.5), (2.5, 0.7), (0.5, 3.0)]) == [3, 0, 1]

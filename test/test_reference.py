@@ -137,3 +137,32 @@ def test_resample_keeps_volume_and_block_averages_nested_grids():
         h1.sum() * g1.resolution ** 2
     assert np.all(h2[~g2.mask] == 0.0)
     assert np.allclose(resample(h1, g1, g1), h1, rtol=0, atol=1e-12)
+
+
+def _model_settled(model, name, dx):
+    """A core model's settled heights for a bench scene at cell size dx: (heights, Container)."""
+    from gib_ros.core import Scene, Simulator
+    from gib_ros.core.metrics import settle_simulator
+    from gib_ros.bench.accuracy import DT, scene_gravity, scene_initial
+    sim = Simulator(Scene.from_dict({"resolution": dx, "collapse_model": model,
+                                     "initial": scene_initial(name)}))
+    schedule, g = scene_gravity(name)
+    settle_simulator(sim, gravity=g, dt=DT, schedule=schedule, max_frames=1500)
+    return np.array(sim.heights), sim.container
+
+
+def test_reference_converges_faster_than_either_model_under_a_held_tilt():
+    """Issue 4: halving the cell size (26 mm -> 13 mm) changes the reference's settled shape
+    (L1 / volume, the fine result remapped onto the coarse grid) by less than it changes
+    either model's, on the pile tilted by 25 deg and held (no analytic shape there).
+    On a level skillet the TS model lays a cone whose shape hardly depends on dx, so there
+    the analytic cone, not the relaxation, is the yardstick (gib_ros.bench.accuracy)."""
+    from gib_ros.bench.accuracy import reference_run
+    dx = 0.026
+    coarse, fine = reference_run("tilt_held", dx), reference_run("tilt_held", dx / 2)
+    assert coarse[4] and fine[4]
+    ref_change = shape_error(coarse[0], coarse[1], fine[0], fine[1])
+    for model in ("ts", "local"):
+        hc, cc = _model_settled(model, "tilt_held", dx)
+        hf, cf = _model_settled(model, "tilt_held", dx / 2)
+        assert ref_change < shape_error(hc, cc, hf, cf), model
