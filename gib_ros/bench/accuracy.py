@@ -272,22 +272,36 @@ def write_chart(rows, path="docs/speed_vs_accuracy.png"):
     axes[0][0].legend(fontsize=7, loc="upper right")
     fig.suptitle("Speed against accuracy (marker size: vertices; label: model setting/vertices)",
                  fontsize=10)
-    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def save_figure(fig, path, rect=(0, 0, 1, 1)):
+    """Lay out, write (PNG, 110 dpi) and close a matplotlib figure; returns path."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout(rect=rect)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def bench_cli(doc, run, write, flag, argv=None, report=None):
+    """Command line of a bench module: --quick, and flag (e.g. --chart) naming a PNG to
+    write with write(rows, path); prints the rows as run(quick, log=print) makes them."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--chart", default=None, help="write the PNG here")
+    p.add_argument(flag, default=None, dest="png", help="write the PNG here")
     a = p.parse_args(argv)
     t0 = time.perf_counter()
-    rows = run_accuracy(a.quick, log=print)
+    rows = run(a.quick, log=print)
     print(f"{len(rows)} rows in {time.perf_counter() - t0:.1f} s")
-    if a.chart:
-        print("wrote", write_chart(rows, a.chart))
+    if report:
+        print(report(rows))
+    if a.png:
+        print("wrote", write(rows, a.png))
+
+
+def main(argv=None):
+    bench_cli(__doc__, run_accuracy, write_chart, "--chart", argv)
 
 
 if __name__ == "__main__":

@@ -19,16 +19,13 @@ angle (steepness), and the time step dt. Each run is labelled (first that applie
 """
 from __future__ import annotations
 
-import argparse
-import math
 import time
 
 import numpy as np
 
 from ..core import Scene, Simulator
 from ..core.metrics import max_slope_deg, potential_energy, volume_drift
-from ..core.reference import bottom_from_gravity
-from .accuracy import resolution_for_vertices, tilt_gravity
+from .accuracy import bench_cli, resolution_for_vertices, save_figure, tilt_gravity
 
 LABELS = ("stable", "non-finite", "volume drift", "oscillation", "no settling", "too steep")
 VOLUME_TOL = 1e-9          # relative
@@ -205,23 +202,11 @@ def write_stability_map(rows, path="docs/stability_map.png"):
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7)
     fig.suptitle("Stability map: one factor varied at a time around the shipped defaults",
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, rect=(0, 0.08, 1, 0.95))
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--map", default=None, help="write the PNG here")
-    a = p.parse_args(argv)
-    t0 = time.perf_counter()
-    rows = run_stability(a.quick, log=print)
-    print(f"{len(rows)} runs in {time.perf_counter() - t0:.1f} s")
-    print(stability_table(rows))
-    if a.map:
-        print("wrote", write_stability_map(rows, a.map))
+    bench_cli(__doc__, run_stability, write_stability_map, "--map", argv, stability_table)
 
 
 if __name__ == "__main__":
