@@ -269,10 +269,15 @@ def write_chart(rows, path="docs/speed_vs_accuracy.png"):
         ax.set_ylabel("wall time to settle (s, log)")
         ax.set_title(name)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper right")
+    seen = {}
+    for ax in axes[0]:
+        for hnd, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, hnd)
+    fig.legend(list(seen.values()), list(seen), fontsize=7, loc="lower center",
+               ncol=len(seen))
     fig.suptitle("Speed against accuracy (marker size: vertices; label: model setting/vertices)",
                  fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, rect=(0, 0.07, 1, 1))
 
 
 def save_figure(fig, path, rect=(0, 0, 1, 1)):
@@ -285,17 +290,24 @@ def save_figure(fig, path, rect=(0, 0, 1, 1)):
 
 
 def bench_cli(doc, run, write, flag, argv=None, report=None):
-    """Command line of a bench module: --quick, and flag (e.g. --chart) naming a PNG to
-    write with write(rows, path); prints the rows as run(quick, log=print) makes them."""
+    """Command line of a bench module: --quick, flag (e.g. --chart) naming a PNG to write
+    with write(rows, path), --json naming a file for the rows; prints the rows as
+    run(quick, log=print) makes them, then report(rows) if given."""
     p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--quick", action="store_true")
     p.add_argument(flag, default=None, dest="png", help="write the PNG here")
+    p.add_argument("--json", default=None, help="write the rows here as JSON")
     a = p.parse_args(argv)
     t0 = time.perf_counter()
     rows = run(a.quick, log=print)
     print(f"{len(rows)} rows in {time.perf_counter() - t0:.1f} s")
     if report:
         print(report(rows))
+    if a.json:
+        import json
+        with open(a.json, "w", encoding="utf-8") as f:
+            json.dump(rows, f, indent=1, default=str)
+        print("wrote", a.json)
     if a.png:
         print("wrote", write(rows, a.png))
 
