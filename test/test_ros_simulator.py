@@ -41,10 +41,7 @@ class Probe:
                                       QOS_GRID_INFO)
 
     def send(self, q):
-        msg = PoseStamped()
-        msg.pose.orientation.x, msg.pose.orientation.y = float(q[0]), float(q[1])
-        msg.pose.orientation.z, msg.pose.orientation.w = float(q[2]), float(q[3])
-        self.pose_pub.publish(msg)
+        self.pose_pub.publish(convert.pose_stamped(q))
 
 
 def centroid_x(heights, info):

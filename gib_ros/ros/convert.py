@@ -1,7 +1,7 @@
 """Message conversion between the core's Simulator and the ROS interface.
 
-The dict/array helpers are plain Python; the two ``*_image`` helpers import sensor_msgs
-lazily, so the module imports without ROS.
+The dict/array helpers are plain Python; the message builders (``heights_to_image``,
+``pose_stamped``) import their message packages lazily, so the module imports without ROS.
 
 Conventions (REP 118, grid_map): gib/height_field is a 32FC1 little-endian image in metres,
 one image row per grid row, row 0 = smallest y, column 0 = smallest x, NaN outside the
@@ -34,6 +34,18 @@ def heights_to_image(heights, stamp=None, frame_id='container'):
     msg.is_bigendian = 0
     msg.step = 4 * msg.width
     msg.data = a.tobytes()
+    return msg
+
+
+def pose_stamped(q, stamp=None, frame_id='world'):
+    """geometry_msgs/PoseStamped with orientation ``q`` = (x, y, z, w), position 0."""
+    from geometry_msgs.msg import PoseStamped
+    msg = PoseStamped()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in q)
     return msg
 
 

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
-from . import tilt
+from . import convert, tilt
 from .params import BRIDGE_PARAMS, BRIDGE_SPECS, check_bridge
 from .rosutil import declare_specs, overrides, run_node
 
@@ -79,12 +79,9 @@ class WiimoteBridgeNode(Node):
             self._up = tilt.clamp_up(up, self._values['max_tilt_deg'])
 
     def publish_pose(self):
-        msg = PoseStamped()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = self._values['frame_id']
-        q = msg.pose.orientation
-        q.x, q.y, q.z, q.w = tilt.quaternion_from_up(self.up)
-        self._pub.publish(msg)
+        self._pub.publish(convert.pose_stamped(tilt.quaternion_from_up(self.up),
+                                               self.get_clock().now().to_msg(),
+                                               self._values['frame_id']))
 
     # --- stdin -----------------------------------------------------------------------------
     def _on_line(self, parsed):
