@@ -1,5 +1,6 @@
 """gib_simulator in one process: topics, events, parameters, bad poses, namespaces, reset."""
 import json
+import time
 
 import numpy as np
 import pytest
@@ -283,6 +284,11 @@ def test_keepalive_republishes_an_unchanged_field(ros_context, executor, spin_un
                                 'rate_hz': 100}, context=ros_context)   # level: never moves
     probe = Probe(ros_context, executor)
     executor.add_node(node)
-    assert spin_until(executor, lambda: node.steps >= 100)
-    # 100 steps of 10 ms with no change: about 1 s / 0.2 s keep-alives, far below 100
-    assert 2 <= len(probe.fields) < 30
+    assert spin_until(executor, lambda: probe.fields)
+    t0, n0, s0 = time.monotonic(), len(probe.fields), node.steps
+    assert spin_until(executor, lambda: node.steps >= s0 + 100)
+    elapsed = time.monotonic() - t0
+    sent = len(probe.fields) - n0
+    # nothing moves and the pose never changes: one field per keepalive_s, not one per step
+    assert sent >= 1
+    assert sent <= elapsed / 0.2 + 2 and sent < (node.steps - s0) / 2
