@@ -68,13 +68,22 @@ class LocalCollapse:
                 d2 = flat_h[c] + flat_b[c] - po if c >= 0 else -1.0
                 if d1 > t:
                     if d2 > t:
-                        # all three to their mean; s1 may be below it and then receives
+                        # all three to their mean (s1 or s2 may lie below it and receive);
+                        # a giver gives at most what it holds, receivers share what is given
                         mean = po + (d1 + d2) / 3.0
-                        g2 = min(flat_h[c], po + d2 - mean)
-                        g1 = max(min(flat_h[a], po + d1 - mean), -(ho + g2))
-                        flat_h[a] -= g1
-                        flat_h[c] -= g2
-                        give = g1 + g2
+                        want = (mean - po, mean - po - d1, mean - po - d2)      # o, s1, s2
+                        held = (ho, flat_h[a], flat_h[c])
+                        gives = [min(-w, hh) if w < 0.0 else 0.0 for w, hh in zip(want, held)]
+                        gains = [w if w > 0.0 else 0.0 for w in want]
+                        given, gained = sum(gives), sum(gains)
+                        if given <= 0.0 or gained <= 0.0:
+                            continue
+                        scale = given / gained
+                        flat_h[a] += gains[1] * scale - gives[1]
+                        flat_h[c] += gains[2] * scale - gives[2]
+                        flat_h[o] = ho + gains[0] * scale - gives[0]
+                        pass_moved += given
+                        continue
                     else:
                         give = min(flat_h[a], d1 / 2.0)
                         flat_h[a] -= give

@@ -1,0 +1,78 @@
+"""Invariants under random tilts, both models (hypothesis): volume, signs, the outside."""
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from gib_ros.core import Simulator, quaternion_from_tilt, gravity_from_quaternion
+
+MODELS = ["ts", "local"]
+
+tilt_script = st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.integers(1, 200)),
+                       min_size=3, max_size=12)
+
+
+def check_state(sim):
+    h = sim.heights
+    assert np.all(np.isfinite(h))
+    assert h.min() >= 0.0
+    assert np.all(h[~sim.container.mask] == 0.0)
+
+
+@pytest.mark.parametrize("model", MODELS)
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(script=tilt_script, preset=st.sampled_from(["pile", "column", "flat", "spike"]),
+       material=st.sampled_from(["fried_rice", "dry_rice", "sand", "sugar"]))
+def test_volume_is_conserved_and_heights_stay_valid(model, script, preset, material):
+    sim = Simulator({"collapse_model": model, "material": material,
+                     "initial": {"preset": preset, "volume": 4e-4}})
+    v0 = sim.initial_volume
+    frames = 0
+    while frames < 2000:
+        for roll, pitch, n in script:
+            g = gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+            for _ in range(n):
+                res = sim.step(gravity=g, dt=1 / 60)
+                frames += 1
+                check_state(sim)
+                assert res.spilled_volume >= 0.0
+    assert abs(sim.volume + sim.spilled - v0) / v0 < 1e-9
+
+
+@pytest.mark.parametrize("model", MODELS)
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scale=st.floats(1e-4, 0.08))
+def test_random_fields_stay_valid(model, seed, scale):
+    sim = Simulator({"collapse_model": model, "resolution": 0.02})
+    rng = np.random.default_rng(seed)
+    h = np.where(sim.container.mask, rng.random(sim.container.shape) * scale, 0.0)
+    sim.set_heights(h)
+    v0 = sim.volume
+    for k in range(150):
+        sim.step(gravity=(rng.normal(0, 0.3), rng.normal(0, 0.3), -1.0))
+        check_state(sim)
+    assert abs(sim.volume + sim.spilled - v0) / v0 < 1e-9
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_pouring_out_is_counted_as_spilled(model):
+    sim = Simulator({"collapse_model": model})
+    g = gravity_from_quaternion(*quaternion_from_tilt(70.0, 0.0))
+    spilled = sum(sim.step(gravity=g).spilled_volume for _ in range(600))
+    assert spilled > 0.5 * sim.initial_volume
+    assert spilled == pytest.approx(sim.spilled)
+    assert sim.volume + sim.spilled == pytest.approx(sim.initial_volume, rel=1e-12)
+    upside_down = sim.step(gravity=(0.0, 0.0, 1.0))          # past 89 degrees: all of it
+    assert sim.volume == 0.0 and sim.spilled == pytest.approx(sim.initial_volume, rel=1e-12)
+    assert upside_down.moved or sim.initial_volume == spilled
+
+
+def test_bad_gravity_and_dt_are_refused_and_change_nothing():
+    sim = Simulator()
+    before = sim.heights.copy()
+    for bad in ((0.0, 0.0, 0.0), (np.nan, 0.0, -1.0), (1.0, 2.0)):
+        with pytest.raises(ValueError):
+            sim.step(gravity=bad)
+    for dt in (0.0, -1.0, np.inf):
+        with pytest.raises(ValueError, match="dt"):
+            sim.step(dt=dt)
+    assert np.array_equal(sim.heights, before) and sim.frame == 0
