@@ -116,6 +116,9 @@ def main(argv=None):
             env=env, stdin=subprocess.PIPE, stdout=bridge_log, stderr=subprocess.STDOUT)
         try:
             rc = _watch(args, out, text, n_lines, sim, bridge)
+        except KeyboardInterrupt:
+            print('gib_demo: interrupted', file=sys.stderr)
+            rc = 130
         finally:
             try:
                 bridge.stdin.close()
@@ -131,6 +134,7 @@ def main(argv=None):
 def _watch(args, out, text, n_lines, sim, bridge):
     import rclpy
     from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from sensor_msgs.msg import Image
     from std_msgs.msg import String
 
@@ -157,7 +161,7 @@ def _watch(args, out, text, n_lines, sim, bridge):
     node.create_subscription(String, 'gib/collapse_events', on_event, QOS_EVENTS)
     node.create_subscription(PoseStamped, 'container/pose',
                              lambda m: state.update(pose=True), 10)
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
 
     def spin_for(seconds, until=None):
@@ -167,7 +171,10 @@ def _watch(args, out, text, n_lines, sim, bridge):
                 return True
             if sim.poll() is not None or bridge.poll() is not None:
                 return False
-            executor.spin_once(timeout_sec=0.05)
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except ExternalShutdownException:     # rclpy's SIGINT handler shut us down
+                raise KeyboardInterrupt from None
         return until is None
 
     try:
@@ -204,9 +211,11 @@ def _watch(args, out, text, n_lines, sim, bridge):
                                             kinds.count('spill'), p))
         return 0
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        try:
+            executor.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
 
 
 if __name__ == '__main__':
