@@ -120,4 +120,4 @@ def test_classify_labels_a_broken_simulator():
     assert "oscillation" in row["flags"]               # growing heights gain energy too
     assert set(row["flags"]) <= set(LABELS)
     table = stability_table([dict(row, model="fake", factor="x", value=1)])
-    assert "| fake | x | 1 | volume drift |" in table
+    assert "| fake | x | 1 | volume drift | no settling, oscillation |" in table

@@ -21,7 +21,7 @@ Scenes (fried rice, the default 0.13 m skillet, 5e-4 m^3):
 
 Model rows: error = metrics.shape_error against the reference remapped onto the model's
 grid; max_slope_deg on the model grid (8 neighbours, against true horizontal at the final
-gravity); settle_frames / settle_s / steps_per_s from metrics.settle_simulator. Reference
+gravity); for the spike also "symmetry" (metrics.symmetry_error: mirrors and 90 deg turn); settle_frames / settle_s / steps_per_s from metrics.settle_simulator. Reference
 rows ("reference" at coarser grids) use relaxation iterations as frames. The reference
 pours material above the wall at the rim out, as the core does (reference.settle
 wall_height); the shape error compares what stays in the skillet.
@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from ..core import Scene, Simulator
-from ..core.metrics import max_slope_deg, settle_simulator, shape_error
+from ..core.metrics import max_slope_deg, settle_simulator, shape_error, symmetry_error
 from ..core.reference import Grid, bottom_from_gravity, cell_centres, cone_heights, settle
 
 TABLE_I_VERTICES = (317, 529, 901, 1343)   # paper Table I
@@ -144,7 +144,8 @@ def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
                            max_seconds=max_seconds, schedule=schedule)
     c = sim.container
     b = None if g[0] == 0.0 else bottom_from_gravity(c, g)
-    return {"model": model, "vertices": c.n_cells, "setting": setting, "scene": name,
+    extra = {"symmetry": symmetry_error(sim.heights)} if name == "spike" else {}
+    return {**extra, "model": model, "vertices": c.n_cells, "setting": setting, "scene": name,
             "error": shape_error(sim.heights, c, *ref),
             "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution, b),
             "settle_frames": run.frames, "settle_s": run.seconds,

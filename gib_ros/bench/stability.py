@@ -5,8 +5,9 @@ Run: ``python -m gib_ros.bench.stability [--quick] [--map docs/stability_map.png
 The sweep varies one factor at a time around the shipped default scene (Scene.from_dict({}),
 with collapse_model set per model): resolution (vertices), the progress knob (ts:
 collapse_steps, §III.B) or passes per frame (local: local_passes, §II.C), the tilt size and
-its rate (a tilt about y that ramps up, back down and ends level), the initial pile's flank
-angle (steepness), and the time step dt. Each run is labelled (first that applies):
+its rate (a tilt about y that ramps up, is held, ramps back down and ends level; the rate
+and dt rows use a 25 deg tilt), the initial pile's flank angle (steepness), and the time
+step dt. The shipped defaults themselves are one more run ("default", level). Each run is labelled (first that applies):
 
 * ``non-finite`` : a height became NaN/inf or negative (below -1e-12 m) in some frame;
 * ``volume drift``: |volume + spilled - initial| / initial > VOLUME_TOL at some frame;
@@ -120,8 +121,8 @@ def sweep_runs(model, quick=False):
         for v in vals:
             run = dict(DEFAULT_RUN)
             run[factor] = v
-            if factor == "ramp_s":
-                run["tilt_deg"] = 25.0          # a rate only matters with a tilt
+            if factor in ("ramp_s", "dt"):
+                run["tilt_deg"] = 25.0          # rate and time step matter under a tilt
             runs.append((factor, v, run))
     return runs
 
@@ -153,12 +154,14 @@ def _fmt(v):
 
 
 def stability_table(rows) -> str:
-    """A markdown table for the README: one line per (model, factor, value) with its label."""
-    out = ["| model | factor | value | label | frames | max slope (deg) |",
-           "|---|---|---|---|---|---|"]
+    """A markdown table for the README: one line per (model, factor, value) with its label
+    and the other failures seen in the same run ("also")."""
+    out = ["| model | factor | value | label | also | frames | max slope (deg) |",
+           "|---|---|---|---|---|---|---|"]
     for r in rows:
+        also = ", ".join(f for f in r["flags"] if f != r["label"]) or "-"
         out.append(f"| {r['model']} | {r['factor']} | {_fmt(r['value'])} | {r['label']} | "
-                   f"{r['frames']} | {r['max_slope_deg']:.1f} |")
+                   f"{also} | {r['frames']} | {r['max_slope_deg']:.1f} |")
     return "\n".join(out)
 
 
@@ -194,7 +197,7 @@ def write_stability_map(rows, path="docs/stability_map.png"):
         ax.set_yticks([i + 0.45 for i in range(len(factors))])
         ax.set_yticklabels([{"knob": "collapse_steps" if model == "ts" else "local_passes",
                              "tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
-                             "pile_deg": "pile flank (deg)", "dt": "dt (s)",
+                             "pile_deg": "pile flank (deg)", "dt": "dt (s), tilt 25",
                              "vertices": "vertices"}.get(f, f) for f in factors], fontsize=8)
         ax.set_xticks([])
         ax.set_title(f"{model} model", fontsize=10)
