@@ -41,7 +41,8 @@ class StepResult:
 
     events: collapses started in this step; spilled_volume: m^3 poured over the rim in
     this step; moved: whether any height changed; volume: m^3 left in the container;
-    idle: the step found nothing to do and skipped the work.
+    idle: the step found nothing to do and skipped the work; slid_volume and
+    collapsed_volume: m^3 the manipulation TS (§II.B) and the collapse model moved.
     """
 
     events: list = field(default_factory=list)
@@ -49,3 +50,5 @@ class StepResult:
     moved: bool = False
     volume: float = 0.0
     idle: bool = False
+    slid_volume: float = 0.0
+    collapsed_volume: float = 0.0

@@ -143,7 +143,7 @@ class Simulator:
             self._settled = True
             return StepResult(spilled_volume=spilled, moved=spilled > 0.0, volume=0.0)
 
-        moved = 0.0
+        moved = slid = 0.0
         if self._b is not None:
             self._speed = slide_speed(self._speed, self._up, self.material.tan_friction, dt)
             if self._speed > 0.0:
@@ -151,7 +151,6 @@ class Simulator:
                              self.material.tan_friction, dt)
                 if slid == 0.0:
                     self._speed = 0.0                  # jammed against the wall: at rest
-                moved += slid
         else:
             self._speed = 0.0
 
@@ -163,13 +162,13 @@ class Simulator:
                                                   self.material.local_passes)
             if collapsed > 0.0:
                 events.append(self._local_event(changed, collapsed))
-        moved += collapsed
+        moved = slid + collapsed
         spilled = pour_over_rim(h, self.container)
         self.spilled += spilled
         busy = getattr(self._model, "busy", False)
         self._settled = moved == 0.0 and spilled == 0.0 and not busy and self._speed == 0.0
         return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
-                          volume=self.volume)
+                          volume=self.volume, slid_volume=slid, collapsed_volume=collapsed)
 
     def _local_event(self, changed, volume) -> CollapseEvent:
         """The cells one frame of the §II.C model changed, reported as one event."""
