@@ -153,6 +153,13 @@ def _fmt(v):
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
+def factor_label(model, factor):
+    """Display name of a swept factor (units, and the knob's name for the model)."""
+    return {"knob": "collapse_steps" if model == "ts" else "local_passes",
+            "tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
+            "pile_deg": "pile flank (deg)", "dt": "dt (s), tilt 25"}.get(factor, factor)
+
+
 def stability_table(rows) -> str:
     """A markdown table for the README: one line per (model, factor, value) with its label
     and the other failures seen in the same run ("also")."""
@@ -160,7 +167,8 @@ def stability_table(rows) -> str:
            "|---|---|---|---|---|---|---|"]
     for r in rows:
         also = ", ".join(f for f in r["flags"] if f != r["label"]) or "-"
-        out.append(f"| {r['model']} | {r['factor']} | {_fmt(r['value'])} | {r['label']} | "
+        out.append(f"| {r['model']} | {factor_label(r['model'], r['factor'])} | "
+                   f"{_fmt(r['value'])} | {r['label']} | "
                    f"{also} | {r['frames']} | {r['max_slope_deg']:.1f} |")
     return "\n".join(out)
 
@@ -195,10 +203,7 @@ def write_stability_map(rows, path="docs/stability_map.png"):
         ax.set_xlim(0, width)
         ax.set_ylim(len(factors), 0)
         ax.set_yticks([i + 0.45 for i in range(len(factors))])
-        ax.set_yticklabels([{"knob": "collapse_steps" if model == "ts" else "local_passes",
-                             "tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
-                             "pile_deg": "pile flank (deg)", "dt": "dt (s), tilt 25",
-                             "vertices": "vertices"}.get(f, f) for f in factors], fontsize=8)
+        ax.set_yticklabels([factor_label(model, f) for f in factors], fontsize=8)
         ax.set_xticks([])
         ax.set_title(f"{model} model", fontsize=10)
     handles = [Patch(color=c, label=lab) for lab, c in COLOURS.items()]
