@@ -117,20 +117,27 @@ def settle_simulator(sim, gravity=(0.0, 0.0, -1.0), dt=1.0 / 60.0, k=3, max_fram
     first once per gravity vector of ``schedule`` (container frame; a tilt that moves), then
     with ``gravity`` held, until ``res.moved`` is False for k consecutive frames after the
     schedule ended, or max_frames frames (schedule included), or max_seconds of wall time.
-    frames counts the frames up to and including the last one that moved (the k quiet frames
-    that confirm it are not counted); seconds is the wall time (time.perf_counter) of every
-    frame stepped; steps_per_s = frames stepped / seconds.
+
+    frames: the frames up to and including the last one that moved (the k quiet frames that
+    confirm it are not counted). seconds: wall time (time.perf_counter) from the start to the
+    end of the last frame that moved or was scheduled, when it settled; else of every frame
+    stepped. steps_per_s: those frames / seconds, the frame rate while the model is at work
+    (the quiet frames of a settled Simulator are idle and nearly free; counting them would
+    flatter it). A run that never moved reports all its frames and time.
     """
     quiet = 0
     frames = 0
     last_moved = 0
     t0 = time.perf_counter()
+    t_busy = t0
     schedule = list(schedule)
     while frames < max_frames:
         scheduled = frames < len(schedule)
         g = schedule[frames] if scheduled else gravity
         res = sim.step(gravity=g, dt=dt)
         frames += 1
+        if res.moved or scheduled:
+            t_busy = time.perf_counter()
         if res.moved:
             quiet = 0
             last_moved = frames
@@ -140,9 +147,14 @@ def settle_simulator(sim, gravity=(0.0, 0.0, -1.0), dt=1.0 / 60.0, k=3, max_fram
                 break
         if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
             break
-    seconds = time.perf_counter() - t0
-    return SettleRun(frames=last_moved, seconds=seconds, settled=quiet >= k,
-                     steps_per_s=frames / seconds if seconds > 0 else float("inf"))
+    settled = quiet >= k
+    busy_frames = max(last_moved, len(schedule) if settled else 0)
+    if settled and busy_frames > 0:
+        n, seconds = busy_frames, t_busy - t0
+    else:
+        n, seconds = frames, time.perf_counter() - t0
+    return SettleRun(frames=last_moved, seconds=seconds, settled=settled,
+                     steps_per_s=n / seconds if seconds > 0 else float("inf"))
 
 
 def reference_settled(h, grid, angle_deg, ref_resolution=None, gravity=None,
