@@ -11,26 +11,14 @@ from gib_ros.core.reference import relax_step
 from gib_ros.bench.stability import classify, stability_table, LABELS
 
 COARSE = 0.026  # m: about 80 cells on the default skillet, keeps the property tests fast
-STABILITY_FAILURES = {"non-finite", "volume drift", "oscillation", "no settling"}
 
 
-def test_shipped_default_scene_is_stable():
-    """Scene.from_dict({}) is the TS model; it settles, conserves volume, never gains
-    energy and ends within SLOPE_TOL_DEG of the angle of repose."""
-    row = classify(Simulator(Scene.from_dict({})))
-    assert row["label"] == "stable", row
-
-
-def test_shipped_defaults_with_the_local_model_are_free_of_stability_failures():
-    row = classify(Simulator(Scene.from_dict({"collapse_model": "local"})))
-    assert not STABILITY_FAILURES & set(row["flags"]), row
-
-
-@pytest.mark.xfail(strict=True, reason="the §II.C rule compares only axis neighbours toward "
-                   "the centre, so its settled diagonal slopes exceed the angle of repose "
-                   "(45.8 deg against 40 on the default skillet)")
-def test_shipped_defaults_with_the_local_model_are_not_too_steep():
-    row = classify(Simulator(Scene.from_dict({"collapse_model": "local"})))
+@pytest.mark.parametrize("model", ["ts", "local"])
+def test_shipped_defaults_are_stable(model):
+    """Scene.from_dict({}) (the TS model) and the same scene with the conventional model
+    settle, conserve volume, never gain energy on the level skillet and end within
+    SLOPE_TOL_DEG of the angle of repose (measured over 8 neighbours)."""
+    row = classify(Simulator(Scene.from_dict({} if model == "ts" else {"collapse_model": model})))
     assert row["label"] == "stable", row
 
 
@@ -121,3 +109,23 @@ def test_classify_labels_a_broken_simulator():
     assert set(row["flags"]) <= set(LABELS)
     table = stability_table([dict(row, model="fake", factor="x", value=1)])
     assert "| fake | x | 1 | volume drift | no settling, oscillation |" in table
+
+
+@settings(max_examples=25, deadline=None)
+@given(heights=random_piles, tilt=st.floats(-0.6, 0.6), friction=st.sampled_from([None, 5.0, 20.0]))
+def test_reference_energy_never_rises_on_a_tilted_bottom_either(heights, tilt, friction):
+    """On h + b the energy rho g ((h + b)^2 - b^2) / 2 falls too (the same bound applies to
+    the potential z = h + b), with and without sliding over the bottom."""
+    from gib_ros.core.reference import Grid, bottom_from_gravity
+    mask = np.ones(heights.shape, dtype=bool)
+    g = Grid(mask, 0.01, (0.0, 0.0))
+    b = bottom_from_gravity(g, (np.sin(tilt), 0.5 * np.sin(tilt), -np.cos(tilt)))
+    h = heights
+    pe = potential_energy(h, 0.01, 550.0, b=b)
+    for _ in range(40):
+        h, change = relax_step(h, mask, 0.01, 35.0, b=b, friction_angle_deg=friction)
+        new = potential_energy(h, 0.01, 550.0, b=b)
+        assert new <= pe + 1e-12 * abs(pe) + 1e-300
+        pe = new
+        if change == 0.0:
+            break
