@@ -40,20 +40,20 @@ def test_a_cone_at_the_angle_of_repose_does_not_collapse(model):
     assert np.array_equal(sim.heights, before)
 
 
+def first_ratio(sim, model):
+    """R of the highest final vertex candidate of ``sim``'s heights (level container)."""
+    h = sim.container.cells.gather(np.array(sim.heights))
+    idx = np.nonzero(model.candidates(h, h))[0]
+    apex = next(model.reduce(h, h, idx, sim.material.tan_repose))
+    return model.decide(apex, h, None, sim.material.tan_repose)[0]
+
+
 def test_the_cone_at_repose_has_ratio_exactly_one():
     sim = Simulator({"resolution": 0.0065, "initial": {"preset": "pile", "angle_deg": 40.0, "volume": 3e-4}})
     model = TSCollapse(sim.container)
-    h = np.array(sim.heights)
-    rows, cols = np.nonzero(model.candidates(h, h))
-    apex = next(model.reduce(h, h, rows, cols, sim.material.tan_repose))
-    ratio, *_ = model.decide(apex, h, None, sim.material.tan_repose)
-    assert ratio == pytest.approx(1.0, abs=1e-12)
+    assert first_ratio(sim, model) == pytest.approx(1.0, abs=1e-12)
     steeper = Simulator({"resolution": 0.0065, "initial": {"preset": "pile", "angle_deg": 55.0, "volume": 3e-4}})
-    h2 = np.array(steeper.heights)
-    rows, cols = np.nonzero(model.candidates(h2, h2))
-    ratio2, *_ = model.decide(next(model.reduce(h2, h2, rows, cols, sim.material.tan_repose)), h2, None,
-                              sim.material.tan_repose)
-    assert ratio2 < 0.9
+    assert first_ratio(steeper, model) < 0.9
 
 
 @pytest.mark.parametrize("resolution", [0.005, 0.0065])
@@ -182,10 +182,12 @@ def square_scene(n=7, dx=0.01):
 def test_candidates_follow_eqs_2_and_3():
     scene = square_scene()
     model = TSCollapse(scene.container)
-    h = np.zeros(scene.container.shape)
-    h[3, 3] = 1.0                              # a peak: higher than both means
-    h[1, 1:6] = 0.5                            # a ridge along x: not higher than its x-mean
-    cand = model.candidates(h, h)
+    grid = np.zeros(scene.container.shape)
+    grid[3, 3] = 1.0                           # a peak: higher than both means
+    grid[1, 1:6] = 0.5                         # a ridge along x: not higher than its x-mean
+    cells = scene.container.cells
+    h = cells.gather(grid)
+    cand = cells.scatter(model.candidates(h, h), np.zeros(grid.shape, dtype=bool))
     assert cand[3, 3] and not cand[1, 3] and cand[1, 1] and cand[1, 5]
     assert not cand[0, 0]                      # bare bottom is never a candidate
 
@@ -194,12 +196,13 @@ def test_reduction_drops_candidates_inside_the_cone_of_a_higher_one():
     scene = square_scene(n=21)
     model = TSCollapse(scene.container)
     tan = math.tan(math.radians(40.0))
-    h = np.zeros(scene.container.shape)
-    h[10, 10] = 0.1                            # P
-    h[10, 12] = 0.1 - 2 * 0.01 * tan - 0.01    # Q1: below P's cone
-    h[10, 18] = 0.1 - 8 * 0.01 * tan + 0.02    # Q2: above P's cone
-    rows, cols = np.nonzero(model.candidates(h, h))
-    kept = [(round(x / 0.01), round(y / 0.01)) for x, y, *_ in model.reduce(h, h, rows, cols, tan)]
+    grid = np.zeros(scene.container.shape)
+    grid[10, 10] = 0.1                         # P
+    grid[10, 12] = 0.1 - 2 * 0.01 * tan - 0.01  # Q1: below P's cone
+    grid[10, 18] = 0.1 - 8 * 0.01 * tan + 0.02  # Q2: above P's cone
+    h = scene.container.cells.gather(grid)
+    idx = np.nonzero(model.candidates(h, h))[0]
+    kept = [(round(x / 0.01), round(y / 0.01)) for x, y, *_ in model.reduce(h, h, idx, tan)]
     assert kept == [(0, 0), (8, 0)]
 
 
@@ -210,20 +213,23 @@ def test_conventional_rule_sets_the_cells_taking_part_to_their_mean():
                              "resolution": dx, "initial": {"preset": "none"}})
     assert scene.container.shape == (1, 2)
     rule = LocalCollapse(scene.container)
-    h = np.array([[0.05, 0.0]])
+    h = np.array([0.05, 0.0])                  # the inside cells, in scan order
     moved, changed = rule.step(h, None, math.tan(math.radians(30.0)), passes=1)
-    assert h[0, 0] == pytest.approx(0.025) and h[0, 1] == pytest.approx(0.025)
-    assert moved == pytest.approx(0.025 * dx * dx) and changed.all()
-    h = np.array([[0.05, 0.0]])
+    assert h[0] == pytest.approx(0.025) and h[1] == pytest.approx(0.025)
+    assert moved == pytest.approx(0.025) and changed.all()
+    h = np.array([0.05, 0.0])
     rule.step(h, None, 10.0, passes=1)         # rule d): below the threshold nothing moves
-    assert h.tolist() == [[0.05, 0.0]]
+    assert h.tolist() == [0.05, 0.0]
 
 
 def test_conventional_rule_moves_material_away_from_the_centre_only():
     scene = square_scene(n=5)
     rule = LocalCollapse(scene.container)
-    h = np.zeros(scene.container.shape)
-    h[2, 3] = 0.05                             # right of the centre cell (2, 2)
+    cells = scene.container.cells
+    grid = np.zeros(scene.container.shape)
+    grid[2, 3] = 0.05                          # right of the centre cell (2, 2)
+    h = cells.gather(grid)
     rule.step(h, None, math.tan(math.radians(30.0)), passes=3)
-    assert h.sum() == pytest.approx(0.05)
-    assert h[2, 2] == 0.0 and h[:, :3].sum() == 0.0 and h[2, 4] > 0.0
+    grid = cells.scatter(h, np.zeros(grid.shape))
+    assert grid.sum() == pytest.approx(0.05)
+    assert grid[2, 2] == 0.0 and grid[:, :3].sum() == 0.0 and grid[2, 4] > 0.0

@@ -103,6 +103,7 @@ class Container:
     x: np.ndarray
     y: np.ndarray
     neighbour_inside: dict = field(repr=False)
+    cells: "CellVectors" = field(repr=False)
 
     @classmethod
     def build(cls, vertices, wall_height: float, resolution: float) -> "Container":
@@ -134,7 +135,7 @@ class Container:
             arr.setflags(write=False)
         return cls(vertices=v, wall_height=wall_height, resolution=dx, nx=nx, ny=ny,
                    origin=(float(x[0]), float(y[0])), mask=mask, rim=rim, centre=(cx, cy),
-                   x=x, y=y, neighbour_inside=inside)
+                   x=x, y=y, neighbour_inside=inside, cells=CellVectors(mask, rim, x, y))
 
     @property
     def shape(self) -> tuple:
@@ -172,3 +173,47 @@ def points_in_convex_polygon(vertices: np.ndarray, px, py) -> np.ndarray:
         ex, ey = x1 - x0, y1 - y0
         inside &= ex * (py - y0) - ey * (px - x0) >= -1e-9 * scale * math.hypot(ex, ey)
     return inside
+
+
+class CellVectors:
+    """The inside cells as one vector, the layout the physics works in.
+
+    ``rows``, ``cols`` (n): grid position of inside cell k (row-major order); ``x``, ``y``
+    (n, m): its centre; ``neighbour[o]`` (n): index of the neighbour at offset o = (drow,
+    dcol), **or k itself where that neighbour is outside** (a wall), so one gather gives a
+    neighbour's value and a wall reads as the cell itself; ``stencil`` (8 x n): the eight
+    of them stacked, axis offsets first (AXIS_OFFSETS + DIAGONAL_OFFSETS); ``distance``
+    (8): their distances in cells; ``rim`` (indices): cells next to a wall.
+    """
+
+    def __init__(self, mask, rim, x, y):
+        self.rows, self.cols = np.nonzero(mask)
+        self.n = int(self.rows.size)
+        index = np.full(mask.shape, -1, dtype=np.intp)
+        index[self.rows, self.cols] = np.arange(self.n)
+        ny, nx = mask.shape
+        own = np.arange(self.n)
+        self.neighbour = {}
+        for dr, dc in AXIS_OFFSETS + DIAGONAL_OFFSETS:
+            r, c = self.rows + dr, self.cols + dc
+            ok = (r >= 0) & (r < ny) & (c >= 0) & (c < nx)
+            nb = np.where(ok, index[np.clip(r, 0, ny - 1), np.clip(c, 0, nx - 1)], -1)
+            self.neighbour[(dr, dc)] = np.where(nb >= 0, nb, own)
+        self.stencil = np.stack([self.neighbour[o] for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
+        self.distance = np.array([math.hypot(*o) for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
+        self.x = x[self.cols].astype(float)
+        self.y = y[self.rows].astype(float)
+        self.rim = np.nonzero(rim[self.rows, self.cols])[0]
+        self.index = index
+        for arr in (self.rows, self.cols, self.stencil, self.x, self.y, self.rim, self.index,
+                    *self.neighbour.values()):
+            arr.setflags(write=False)
+
+    def gather(self, grid: np.ndarray) -> np.ndarray:
+        """Values of a (ny, nx) array at the inside cells (a copy)."""
+        return grid[self.rows, self.cols]
+
+    def scatter(self, values: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write a cell vector into a (ny, nx) array (outside cells untouched)."""
+        out[self.rows, self.cols] = values
+        return out

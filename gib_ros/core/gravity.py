@@ -69,12 +69,16 @@ def tilt_angle_deg(g) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, float(u[2])))))
 
 
-def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre) -> np.ndarray | None:
+def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = False, unit: bool = False):
     """b(x, y) (m, container-normal units) of the tilted bottom; None if tipped over.
 
-    ``x`` (1-D, columns) and ``y`` (1-D, rows) are cell-centre coordinates (m).
+    With ``vectors`` False, ``x`` (columns) and ``y`` (rows) are the 1-D grid coordinates and
+    the result is (ny, nx); with ``vectors`` True they are the cells' own coordinates (m)
+    and the result has their shape. ``unit``: g is already a unit vector.
     """
-    u = -unit_gravity(g)
+    u = -(g if unit else unit_gravity(g))
     if u[2] <= math.cos(math.radians(TIPPED_OVER_DEG)):
         return None
-    return (u[0] * (x[None, :] - centre[0]) + u[1] * (y[:, None] - centre[1])) / u[2]
+    if not vectors:
+        x, y = x[None, :], y[:, None]
+    return (u[0] * (x - centre[0]) + u[1] * (y - centre[1])) / u[2]

@@ -28,35 +28,37 @@ import numpy as np
 
 
 class LocalCollapse:
-    """The §II.C rule bound to one container (its scan order and neighbour table)."""
+    """The §II.C rule bound to one container (its scan order and neighbour table).
+
+    Works on cell vectors (the container's inside cells, row-major: the scan order)."""
 
     model = "local"
 
     def __init__(self, container):
         self.container = container
-        ny, nx = container.shape
+        cells = container.cells
         cx, cy = container.centre
-        mask = container.mask
-        order, s1, s2 = [], [], []
-        for i in range(ny):
-            sy = 0 if abs(container.y[i] - cy) < 1e-12 else (1 if container.y[i] > cy else -1)
-            for j in range(nx):
-                if not mask[i, j]:
-                    continue
-                sx = 0 if abs(container.x[j] - cx) < 1e-12 else (1 if container.x[j] > cx else -1)
-                a = (i, j - sx) if sx else None
-                c = (i - sy, j) if sy else None
-                order.append(i * nx + j)
-                s1.append(a[0] * nx + a[1] if a and mask[a] else -1)
-                s2.append(c[0] * nx + c[1] if c and mask[c] else -1)
-        self._table = list(zip(order, s1, s2))
+        own = np.arange(cells.n)
+
+        def towards_centre(coord, centre):
+            return np.where(np.abs(coord - centre) < 1e-12, 0, np.where(coord > centre, 1, -1))
+
+        sx = towards_centre(cells.x, cx)
+        sy = towards_centre(cells.y, cy)
+        s1 = np.where(sx > 0, cells.neighbour[(0, -1)], np.where(sx < 0, cells.neighbour[(0, 1)], own))
+        s2 = np.where(sy > 0, cells.neighbour[(-1, 0)], np.where(sy < 0, cells.neighbour[(1, 0)], own))
+        # a neighbour that is the cell itself is a wall (or the centre line): no neighbour
+        s1 = np.where(s1 == own, -1, s1)
+        s2 = np.where(s2 == own, -1, s2)
+        self._table = list(zip(own.tolist(), s1.tolist(), s2.tolist()))
 
     def step(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
-        """Run ``passes`` sequential passes on ``h`` in place. Returns (moved_volume_m3, changed mask)."""
-        dx = self.container.resolution
-        t = dx * tan_repose
-        flat_h = h.ravel().tolist()
-        flat_b = b.ravel().tolist() if b is not None else [0.0] * len(flat_h)
+        """Run ``passes`` sequential passes on the cell vector ``h`` in place.
+
+        Returns (moved height m summed over cells, bool cell vector of the changed cells or None)."""
+        t = self.container.resolution * tan_repose
+        flat_h = h.tolist()
+        flat_b = b.tolist() if b is not None else [0.0] * len(flat_h)
         before = h.copy()
         moved = 0.0
         for _ in range(passes):
@@ -84,9 +86,8 @@ class LocalCollapse:
                         flat_h[o] = ho + gains[0] * scale - gives[0]
                         pass_moved += given
                         continue
-                    else:
-                        give = min(flat_h[a], d1 / 2.0)
-                        flat_h[a] -= give
+                    give = min(flat_h[a], d1 / 2.0)
+                    flat_h[a] -= give
                 elif d2 > t:
                     give = min(flat_h[c], d2 / 2.0)
                     flat_h[c] -= give
@@ -99,6 +100,6 @@ class LocalCollapse:
                 break
         if moved == 0.0:
             return 0.0, None
-        h[...] = np.asarray(flat_h).reshape(h.shape)
+        h[...] = flat_h
         np.maximum(h, 0.0, out=h)
-        return moved * self.container.cell_area, h != before
+        return moved, h != before

@@ -10,12 +10,15 @@ force" and that a GIB in a tilted container slides to the lower part (Fig. 2). O
 * The TS of one frame is the change a conservative upwind shift of the height field by
   ``v dt`` makes: material leaves every cell downhill, so the TS has a negative lobe uphill
   and a positive lobe downhill and adds up to zero volume (Fig. 2-2).
-* A face passes material only where the surface potential ``phi = h + b`` (see
-  :mod:`gib_ros.core.gravity`) still falls towards the downhill neighbour by more than the
-  friction slope, ``phi_A - phi_B > dx tan(mu) |d|``. A bare or evenly covered bottom
-  (``phi`` falls by ``dx tan a``) slides; material that has piled up against the low wall
-  jams and rests. So a held tilt reaches a state in which nothing moves, which the
-  simulator detects and then skips.
+* A face passes material only where the column is not leaning on the one in front of it:
+  the downhill neighbour is no thicker (``h_B <= h_A``) and the surface potential
+  ``phi = h + b`` (see :mod:`gib_ros.core.gravity`) still falls towards it by more than the
+  friction slope (``phi_A - phi_B > dx tan(mu) |d|``). An evenly covered bottom slides;
+  material that has piled up against the low wall jams, and the pile grows back uphill,
+  its surface free to keep any slope up to the angle of repose (the collapse models see to
+  that), so a moderately tilted skillet holds its rice as a real one does. A held tilt
+  reaches a state in which nothing moves, which the simulator detects and then skips.
+  A column pours into a jammed one at most what levels the two, so nothing overshoots.
 * Walls are closed: nothing crosses into a cell outside the polygon. What rises above the
   wall at the rim pours out (:func:`pour_over_rim`) and is counted as spilled.
 
@@ -29,7 +32,11 @@ import math
 import numpy as np
 
 GRAVITY = 9.81          # m/s^2
-MAX_SLIDE_SPEED = 2.0   # m/s: a skillet's rice never moves faster; bounds the substeps
+MAX_SLIDE_SPEED = 1.0   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
+
+#: A column thinner than this (m, a hundredth of a millimetre) that slides moves on whole:
+#: the upwind shift would otherwise leave an ever-thinning film behind that never stops.
+FILM_HEIGHT = 1e-5
 
 
 def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> float:
@@ -42,70 +49,67 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
     return max(0.0, v + a * dt)
 
 
-# (source slice, destination slice) of the faces between a cell and its neighbour in
-# direction +1 or -1 along an axis.
-_SLICES = {+1: (slice(None, -1), slice(1, None)), -1: (slice(1, None), slice(None, -1))}
-
-
-def _axis_flux(h, phi, inside_to, courant, direction, threshold, axis):
-    """Upwind flux (m) across the faces along ``axis`` in ``direction`` (+1/-1)."""
-    src, dst = _SLICES[direction]
-    if axis == 1:
-        s, d = (slice(None), src), (slice(None), dst)
-    else:
-        s, d = (src, slice(None)), (dst, slice(None))
-    open_faces = inside_to[s] & (phi[s] - phi[d] > threshold)
-    return s, d, np.where(open_faces, courant * h[s], 0.0)
-
-
-def slide(h: np.ndarray, b: np.ndarray, container, v: float, up: np.ndarray,
+def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarray,
           tan_friction: float, dt: float) -> float:
-    """Apply one frame of the manipulation TS to ``h`` in place; returns the volume moved (m^3).
+    """Apply one frame of the manipulation TS to the cell vector ``h`` (m) in place.
 
-    ``v`` is the sliding speed (m/s) for this frame, ``up`` the unit up vector in the
-    container frame, ``b`` the bottom elevation (m). Volume is conserved exactly (fluxes
-    between inside cells only) and heights stay >= 0 (the outflow Courant numbers add up to
-    at most 1 per substep).
+    ``b``: bottom elevation of the cells (m); ``cells``: the container's CellVectors;
+    ``dx``: cell size (m); ``v``: sliding speed for this frame (m/s); ``up``: unit up vector
+    in the container frame. Returns the volume moved per unit cell area (m, summed).
+    Volume is conserved exactly (a face to a wall passes nothing) and heights stay >= 0
+    (the outflow Courant numbers add up to at most 1 per substep).
     """
     sin_a = math.hypot(up[0], up[1])
     if v <= 0.0 or sin_a < 1e-12:
         return 0.0
-    dx = container.resolution
     d = (-up[0] / sin_a, -up[1] / sin_a)            # downhill direction on the bottom
     shift = v * dt / dx                              # cells per frame
     cx, cy = shift * abs(d[0]), shift * abs(d[1])
     n_sub = max(1, int(math.ceil(cx + cy - 1e-12)))
-    cx, cy = cx / n_sub, cy / n_sub
-    sx, sy = (1 if d[0] > 0 else -1), (1 if d[1] > 0 else -1)
-    inside_x = container.neighbour_inside[(0, sx)]
-    inside_y = container.neighbour_inside[(sy, 0)]
-    thr_x, thr_y = dx * tan_friction * abs(d[0]), dx * tan_friction * abs(d[1])
+    axes = []
+    share = abs(d[0]) + abs(d[1])
+    for courant, offset, component in ((cx / n_sub, (0, 1 if d[0] > 0 else -1), d[0]),
+                                       (cy / n_sub, (1 if d[1] > 0 else -1, 0), d[1])):
+        if courant > 0.0:
+            dst = cells.neighbour[offset]
+            axes.append((courant, dst, dst != np.arange(cells.n), dx * tan_friction * abs(component),
+                         abs(component) / share))
     moved = 0.0
+    n = cells.n
     for _ in range(n_sub):
         phi = h + b
-        flux_terms = []
-        if cx > 0.0:
-            flux_terms.append(_axis_flux(h, phi, inside_x, cx, sx, thr_x, axis=1))
-        if cy > 0.0:
-            flux_terms.append(_axis_flux(h, phi, inside_y, cy, sy, thr_y, axis=0))
-        sub_moved = 0.0
-        for s, dst, q in flux_terms:
-            h[s] -= q
-            h[dst] += q
-            sub_moved += float(q.sum())
+        fluxes = []
+        film = h < FILM_HEIGHT
+        for courant, dst, to_inside, threshold, weight in axes:
+            h_dst = h[dst]
+            open_face = to_inside & (phi - phi[dst] > threshold) & (h >= h_dst)
+            q = courant * h
+            q[film] = weight * h[film]          # a film moves on whole, leaving no endless tail
+            q[~open_face] = 0.0
+            # into a column that cannot pass material on (it is jammed), pour no more than
+            # levels the two: no overshoot, so a jammed pile never grows past what feeds it
+            jammed = ~open_face[dst]
+            q[jammed] = np.minimum(q[jammed], np.maximum(0.5 * (h[jammed] - h_dst[jammed]), 0.0))
+            fluxes.append((dst, q))
+        sub = 0.0
+        for dst, q in fluxes:
+            h -= q
+            h += np.bincount(dst, weights=q, minlength=n)
+            sub += float(q.sum())
         np.maximum(h, 0.0, out=h)        # rounding only: outflows never exceed h
-        moved += sub_moved
-        if sub_moved == 0.0:
+        moved += sub
+        if sub == 0.0:
             break
-    return moved * container.cell_area
+    return moved
 
 
-def pour_over_rim(h: np.ndarray, container) -> float:
-    """Material above the wall at the rim cells pours out; returns the spilled volume (m^3)."""
-    rim = container.rim
-    over = h[rim] - container.wall_height
-    if not np.any(over > 0.0):
+def pour_over_rim(h: np.ndarray, cells, wall_height: float) -> float:
+    """Material above the wall at the rim cells pours out; returns it per unit cell area (m, summed)."""
+    over = h[cells.rim] - wall_height
+    spill = over > 0.0
+    if not spill.any():
         return 0.0
-    excess = np.maximum(over, 0.0)
-    h[rim] -= excess
-    return float(excess.sum()) * container.cell_area
+    idx = cells.rim[spill]
+    excess = over[spill]
+    h[idx] -= excess
+    return float(excess.sum())

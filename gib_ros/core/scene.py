@@ -22,16 +22,16 @@ COLLAPSE_MODELS = ("ts", "local")
 #: paper's literal difference of two Gaussians (see gib_ros.core.ts_collapse).
 TS_SURFACES = ("cone", "gaussian")
 
-#: The default scene: a 26 cm skillet with 4 cm walls and a heap of fried rice. At 13 mm
+#: The default scene: a 26 cm skillet with 5 cm walls and a 0.3 l heap of fried rice (about 180 g). At 13 mm
 #: cells it has about the paper's 317 vertices (Table I), which the authors found natural.
 DEFAULTS = {
     "container": {"shape": "circle", "radius": 0.13, "sides": 64},
-    "wall_height": 0.04,
+    "wall_height": 0.05,
     "resolution": 0.013,
     "material": "fried_rice",
     "collapse_model": "ts",
     "ts_surface": "cone",
-    "initial": {"preset": "pile", "volume": 5.0e-4},
+    "initial": {"preset": "pile", "volume": 3.0e-4},
 }
 
 INITIAL_PRESETS = ("pile", "column", "flat", "spike", "none")

@@ -44,7 +44,9 @@ class Simulator:
         self._model = (TSCollapse(self.container, surface_shape=self.scene.spec["ts_surface"])
                        if self.collapse_model == "ts"
                        else LocalCollapse(self.container))
-        self._h = np.array(self.scene.initial, dtype=float)
+        self._cells = self.container.cells
+        self._h = np.array(self.scene.initial, dtype=float)       # (ny, nx) mirror for readers
+        self._hv = self._cells.gather(self._h)                     # the state: inside cells
         self._view = self._h.view()
         self._view.setflags(write=False)
         self._set_gravity(np.array(LEVEL_GRAVITY))
@@ -56,6 +58,7 @@ class Simulator:
     def reset(self):
         """Back to the scene's initial heights; spilled volume, speed and time to zero."""
         self._h[...] = self.scene.initial
+        self._hv[...] = self._cells.gather(self._h)
         self._restart()
         self.spilled = 0.0
         self.initial_volume = self.container.volume(self._h)
@@ -67,6 +70,7 @@ class Simulator:
         and nothing changes. The initial volume becomes the new volume, spilled goes to zero."""
         arr = validate_heights(self.container, heights)
         self._h[...] = arr
+        self._hv[...] = self._cells.gather(self._h)
         self._restart()
         self.spilled = 0.0
         self.initial_volume = self.container.volume(self._h)
@@ -85,7 +89,7 @@ class Simulator:
     @property
     def volume(self) -> float:
         """GIB volume in the container (m^3), eq. 1."""
-        return self.container.volume(self._h)
+        return float(self._hv.sum()) * self.container.cell_area
 
     @property
     def gravity(self) -> np.ndarray:
@@ -110,10 +114,16 @@ class Simulator:
     def _set_gravity(self, g):
         self._g = g
         self._up = -g
-        self._b = bottom_elevation(g, self.container.x, self.container.y, self.container.centre)
+        cells = self._cells
+        self._b = bottom_elevation(g, cells.x, cells.y, self.container.centre, vectors=True, unit=True)
         self._tipped = self._b is None
-        if self._b is not None and math.hypot(self._up[0], self._up[1]) < 1e-12:
-            self._b = None                          # level: phi = h, skip the additions
+        self._b_slope = 0.0
+        if self._b is not None:
+            sin_a = math.hypot(self._up[0], self._up[1])
+            if sin_a < 1e-12:
+                self._b = None                      # level: phi = h, skip the additions
+            else:
+                self._b_slope = sin_a / self._up[2]
 
     # -- one frame ---------------------------------------------------------------------
     def step(self, gravity=None, dt: float = 1.0 / 60.0) -> StepResult:
@@ -127,7 +137,8 @@ class Simulator:
             raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
         if gravity is not None:
             g = unit_gravity(gravity)
-            if np.any(np.abs(g - self._g) > 1e-12):
+            if abs(g[0] - self._g[0]) > 1e-12 or abs(g[1] - self._g[1]) > 1e-12 \
+                    or abs(g[2] - self._g[2]) > 1e-12:
                 self._set_gravity(g)
                 self._settled = False
         self.time += dt
@@ -135,20 +146,22 @@ class Simulator:
         if self._settled:
             return StepResult(volume=self.volume, idle=True)
 
-        h = self._h
+        h = self._hv
+        cell_area = self.container.cell_area
         if self._tipped:                              # on its side or upside down: all pours out
-            spilled = self.container.volume(h)
+            spilled = float(h.sum()) * cell_area
             h[...] = 0.0
+            self._h[...] = 0.0
             self.spilled += spilled
             self._settled = True
             return StepResult(spilled_volume=spilled, moved=spilled > 0.0, volume=0.0)
 
-        moved = slid = 0.0
+        slid = 0.0
         if self._b is not None:
             self._speed = slide_speed(self._speed, self._up, self.material.tan_friction, dt)
             if self._speed > 0.0:
-                slid = slide(h, self._b, self.container, self._speed, self._up,
-                             self.material.tan_friction, dt)
+                slid = slide(h, self._b, self._cells, self.container.resolution, self._speed,
+                             self._up, self.material.tan_friction, dt) * cell_area
                 if slid == 0.0:
                     self._speed = 0.0                  # jammed against the wall: at rest
         else:
@@ -156,26 +169,29 @@ class Simulator:
 
         events = []
         if self.collapse_model == "ts":
-            collapsed, events = self._model.step(h, self._b, self.material)
+            collapsed, events = self._model.step(h, self._b, self._b_slope, self.material)
         else:
             collapsed, changed = self._model.step(h, self._b, self.material.tan_repose,
                                                   self.material.local_passes)
             if collapsed > 0.0:
-                events.append(self._local_event(changed, collapsed))
+                events.append(self._local_event(changed, collapsed * cell_area))
+        collapsed *= cell_area
         moved = slid + collapsed
-        spilled = pour_over_rim(h, self.container)
+        spilled = pour_over_rim(h, self._cells, self.container.wall_height) * cell_area
         self.spilled += spilled
+        if moved > 0.0 or spilled > 0.0:
+            self._cells.scatter(h, self._h)
         busy = getattr(self._model, "busy", False)
         self._settled = moved == 0.0 and spilled == 0.0 and not busy and self._speed == 0.0
         return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
-                          volume=self.volume, slid_volume=slid, collapsed_volume=collapsed)
+                          volume=float(h.sum()) * cell_area, slid_volume=slid, collapsed_volume=collapsed)
 
     def _local_event(self, changed, volume) -> CollapseEvent:
         """The cells one frame of the §II.C model changed, reported as one event."""
-        rows, cols = np.nonzero(changed)
-        xs, ys = self.container.x[cols], self.container.y[rows]
+        cells = self._cells
+        xs, ys = cells.x[changed], cells.y[changed]
         x, y = float(xs.mean()), float(ys.mean())
-        return CollapseEvent(x=x, y=y, apex_height=float(self._h[rows, cols].max()),
+        return CollapseEvent(x=x, y=y, apex_height=float(self._hv[changed].max()),
                              radius=float(np.hypot(xs - x, ys - y).max()), ratio=None,
                              volume=volume, steps=self.material.local_passes, model="local")
 
