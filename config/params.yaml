@@ -12,7 +12,7 @@
       radius: 0.13             # m (circle)                                  [0.005, 5]
       sides: 64                # sides of the circle's polygon                [3, 4096]
       vertices: [-0.12, -0.12, 0.12, -0.12, 0.12, 0.12, -0.12, 0.12]  # m, flat x0 y0 x1 y1 ... (polygon)
-      wall_height: 0.04        # m                                           [0.001, 2]
+      wall_height: 0.05        # m                                           [0.001, 2]
     resolution: 0.013          # m, cell size                                [0.0005, 1]
     material: fried_rice       # preset name in materials.yaml
     collapse_model: ts         # ts (paper section III) | local (section II.C)

@@ -40,7 +40,7 @@ SIMULATOR_PARAMS = (
          range=(3, 4096)),
     Spec('container.vertices', list(_SQUARE), 'Convex polygon (shape polygon), flat list '
          '[x0, y0, x1, y1, ...] in m, at least 3 vertices; write floats (0.0, not 0).'),
-    Spec('container.wall_height', 0.04, 'Side wall height, m; material above it spills.',
+    Spec('container.wall_height', 0.05, 'Side wall height, m; material above it spills.',
          range=(0.001, 2.0)),
     Spec('resolution', 0.013, 'Grid cell size, m.', range=(0.0005, 1.0)),
     Spec('material', 'fried_rice', 'Material preset name (config/materials.yaml).'),
