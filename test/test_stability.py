@@ -51,7 +51,7 @@ TS_OVERSHOOT = ("the TS collapse (§III.B) applies its Gaussian surface for all 
 
 
 @pytest.mark.parametrize("model", [
-    pytest.param("ts", marks=pytest.mark.xfail(reason=TS_OVERSHOOT, strict=False)), "local"])
+    "ts", "local"])
 @settings(max_examples=15, deadline=None)
 @given(heights=random_piles)
 def test_potential_energy_never_rises_on_a_level_container_models(model, heights):
@@ -59,7 +59,7 @@ def test_potential_energy_never_rises_on_a_level_container_models(model, heights
 
 
 @pytest.mark.parametrize("model", [
-    pytest.param("ts", marks=pytest.mark.xfail(reason=TS_OVERSHOOT, strict=True)), "local"])
+    "ts", "local"])
 def test_potential_energy_never_rises_next_to_a_notch(model):
     """The smallest case hypothesis found: a level layer with a notch of three empty cells."""
     h = np.full((12, 12), 0.03125)

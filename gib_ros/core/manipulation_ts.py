@@ -19,6 +19,9 @@ force" and that a GIB in a tilted container slides to the lower part (Fig. 2). O
   that), so a moderately tilted skillet holds its rice as a real one does. A held tilt
   reaches a state in which nothing moves, which the simulator detects and then skips.
   A column pours into a jammed one at most what levels the two, so nothing overshoots.
+* Where the surface falls downhill more steeply than the angle of repose, material runs
+  down over the pile in front whether it leans on it or not (half the excess slope a
+  substep): tipped past the angle of repose, a skillet empties over its low rim.
 * Walls are closed: nothing crosses into a cell outside the polygon. What rises above the
   wall at the rim pours out (:func:`pour_over_rim`) and is counted as spilled.
 
@@ -50,7 +53,7 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
 
 
 def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarray,
-          tan_friction: float, dt: float) -> float:
+          tan_friction: float, dt: float, tan_repose: float = math.inf) -> float:
     """Apply one frame of the manipulation TS to the cell vector ``h`` (m) in place.
 
     ``b``: bottom elevation of the cells (m); ``cells``: the container's CellVectors;
@@ -73,16 +76,17 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
         if courant > 0.0:
             dst = cells.neighbour[offset]
             axes.append((courant, dst, dst != np.arange(cells.n), dx * tan_friction * abs(component),
-                         abs(component) / share))
+                         abs(component) / share, dx * tan_repose * abs(component)))
     moved = 0.0
     n = cells.n
     for _ in range(n_sub):
         phi = h + b
         fluxes = []
         film = h < FILM_HEIGHT
-        for courant, dst, to_inside, threshold, weight in axes:
+        for courant, dst, to_inside, threshold, weight, steepest in axes:
             h_dst = h[dst]
-            open_face = to_inside & (phi - phi[dst] > threshold) & (h >= h_dst)
+            drop = phi - phi[dst]
+            open_face = to_inside & (drop > threshold) & (h >= h_dst)
             q = courant * h
             q[film] = weight * h[film]          # a film moves on whole, leaving no endless tail
             q[~open_face] = 0.0
@@ -90,6 +94,11 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
             # levels the two: no overshoot, so a jammed pile never grows past what feeds it
             jammed = ~open_face[dst]
             q[jammed] = np.minimum(q[jammed], np.maximum(0.5 * (h[jammed] - h_dst[jammed]), 0.0))
+            # a surface falling downhill more steeply than the angle of repose runs down over
+            # the pile in front, half its excess a substep (no overshoot), leaning or not
+            run = to_inside & (drop > steepest)
+            if run.any():
+                q[run] = np.maximum(q[run], np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
             fluxes.append((dst, q))
         sub = 0.0
         for dst, q in fluxes:

@@ -161,7 +161,8 @@ class Simulator:
             self._speed = slide_speed(self._speed, self._up, self.material.tan_friction, dt)
             if self._speed > 0.0:
                 slid = slide(h, self._b, self._cells, self.container.resolution, self._speed,
-                             self._up, self.material.tan_friction, dt) * cell_area
+                             self._up, self.material.tan_friction, dt,
+                             self.material.tan_repose) * cell_area
                 if slid == 0.0:
                     self._speed = 0.0                  # jammed against the wall: at rest
         else:

@@ -44,7 +44,9 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
    area is bounded by a disc of radius h_P / (tan theta - tan tilt) around P).
 
 Every application keeps the volume exact and heights >= 0: the negative part of a frame's
-TS is limited to the material present, the positive part scaled to what was taken.
+TS is limited to the material present, the positive part scaled to what was taken. A TS
+that would raise the potential energy at any of its frames is not applied
+(:meth:`TSCollapse.lowers_energy`): a collapse only ever carries material downhill.
 
 Detection is skipped in a frame where no cell falls to an 8-neighbour more steeply than
 ``tan(theta) / OCTILE_FACTOR``: then every grid path from an apex falls at most
@@ -282,6 +284,18 @@ class TSCollapse:
             return None
         return float(a[np.argmax(ok)])
 
+    @staticmethod
+    def lowers_energy(h, b, delta) -> bool:
+        """Whether applying ``delta`` in equal parts lowers the potential energy at every part.
+
+        E(t) = sum((h + t delta + b)^2 - b^2) rho g dA / 2 is convex in t, so it falls all
+        along t in [0, 1] exactly when its slope at t = 1, sum(delta (h + delta + b)), is
+        <= 0. A TS that fails this would carry material uphill (the cone of a pile's
+        volume built over a hollow in a layer, say) and is not applied.
+        """
+        phi_after = h + delta if b is None else h + delta + b
+        return float(np.dot(delta, phi_after)) <= 0.0
+
     # -- one frame ---------------------------------------------------------------------
     def step(self, h: np.ndarray, b: np.ndarray | None, b_slope: float, material) -> tuple:
         """One frame on the cell vector ``h`` (m) in place; ``b``: bottom elevation (m) or
@@ -333,6 +347,8 @@ class TSCollapse:
                     delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
                     if delta is None:
                         continue
+                if not self.lowers_energy(h, b, delta):
+                    continue                 # it would lift material: no collapse here
                 steps = material.collapse_steps
                 self.active.append(_ActiveCollapse(delta, steps, steps, area))
                 busy = area.copy() if busy is None else (busy | area)
