@@ -45,23 +45,17 @@ def _assert_energy_never_rises(sim, frames=40):
             break
 
 
-TS_OVERSHOOT = ("the TS collapse (§III.B) applies its Gaussian surface for all collapse_steps "
-                "frames, so next to a hollow it overshoots: on a level layer of 31 mm with a "
-                "3-cell notch it builds a 38 mm bump and the potential energy rises at frame 9")
-
-
-@pytest.mark.parametrize("model", [
-    "ts", "local"])
+@pytest.mark.parametrize("model", ["ts", "local"])
 @settings(max_examples=15, deadline=None)
 @given(heights=random_piles)
 def test_potential_energy_never_rises_on_a_level_container_models(model, heights):
     _assert_energy_never_rises(Simulator(_level_scene(model, heights)))
 
 
-@pytest.mark.parametrize("model", [
-    "ts", "local"])
+@pytest.mark.parametrize("model", ["ts", "local"])
 def test_potential_energy_never_rises_next_to_a_notch(model):
-    """The smallest case hypothesis found: a level layer with a notch of three empty cells."""
+    """The smallest case hypothesis found against the first TS collapse (it overshot into
+    the notch, building a 38 mm bump on a 31 mm layer): a level layer with three empty cells."""
     h = np.full((12, 12), 0.03125)
     h[7, 1] = h[7, 2] = h[8, 1] = 0.0
     _assert_energy_never_rises(Simulator(_level_scene(model, h)))
