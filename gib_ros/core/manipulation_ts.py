@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 GRAVITY = 9.81          # m/s^2
-MAX_SLIDE_SPEED = 1.0   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
+MAX_SLIDE_SPEED = 0.5   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
 
 #: A column thinner than this (m, a hundredth of a millimetre) that slides moves on whole:
 #: the upwind shift would otherwise leave an ever-thinning film behind that never stops.
@@ -87,18 +87,17 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
             h_dst = h[dst]
             drop = phi - phi[dst]
             open_face = to_inside & (drop > threshold) & (h >= h_dst)
-            q = courant * h
-            q[film] = weight * h[film]          # a film moves on whole, leaving no endless tail
-            q[~open_face] = 0.0
+            # a film moves on whole, leaving no endless tail behind
+            q = np.where(open_face, np.where(film, weight * h, courant * h), 0.0)
             # into a column that cannot pass material on (it is jammed), pour no more than
             # levels the two: no overshoot, so a jammed pile never grows past what feeds it
-            jammed = ~open_face[dst]
-            q[jammed] = np.minimum(q[jammed], np.maximum(0.5 * (h[jammed] - h_dst[jammed]), 0.0))
+            level = np.maximum(0.5 * (h - h_dst), 0.0)
+            np.minimum(q, np.where(open_face[dst], q, level), out=q)
             # a surface falling downhill more steeply than the angle of repose runs down over
             # the pile in front, half its excess a substep (no overshoot), leaning or not
             run = to_inside & (drop > steepest)
             if run.any():
-                q[run] = np.maximum(q[run], np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
+                q = np.where(run, np.maximum(q, np.minimum(weight * h, 0.5 * (drop - steepest))), q)
             fluxes.append((dst, q))
         sub = 0.0
         for dst, q in fluxes:

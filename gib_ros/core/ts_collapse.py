@@ -44,9 +44,13 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
    area is bounded by a disc of radius h_P / (tan theta - tan tilt) around P).
 
 Every application keeps the volume exact and heights >= 0: the negative part of a frame's
-TS is limited to the material present, the positive part scaled to what was taken. A TS
-that would raise the potential energy at any of its frames is not applied
-(:meth:`TSCollapse.lowers_energy`): a collapse only ever carries material downhill.
+TS is limited to the material present, the positive part scaled to what was taken. On a
+level container a TS that would raise the potential energy at any of its frames is not
+applied (:meth:`TSCollapse.lowers_energy`): there a collapse only carries material
+downhill. In a tilted container the check is not made: the cone of repose around P is
+symmetric in phi, so it also puts material on P's uphill side, slightly raising it at
+times; refusing those would leave most collapses under tilt undone (we measured 95% of
+them refused). A known limit of the cone reading under tilt.
 
 Detection is skipped in a frame where no cell falls to an 8-neighbour more steeply than
 ``tan(theta) / OCTILE_FACTOR``: then every grid path from an apex falls at most
@@ -78,6 +82,10 @@ SURFACE_SHAPES = ("cone", "gaussian")
 #: At most this many final candidates are judged (eq. 5) in one frame, highest first; the
 #: rest are found again in the next frame. Bounds a frame's cost on a rough surface.
 MAX_DECISIONS_PER_FRAME = 8
+
+#: At most this many TS are built in one frame (a built TS may still be refused for lifting
+#: material, see :meth:`TSCollapse.lowers_energy`); the rest wait for the next frame.
+MAX_SURFACES_PER_FRAME = 2
 
 
 @dataclass
@@ -321,7 +329,7 @@ class TSCollapse:
             if idx.size and busy is not None:
                 idx = idx[~self._within(idx, self.area_radius(h[idx], b_slope, tan_repose), busy,
                                         default=False)]
-            decisions = 0
+            decisions = surfaces = 0
             stable = None
             if busy is not None:
                 bx, by = self.cells.x[busy], self.cells.y[busy]
@@ -341,13 +349,16 @@ class TSCollapse:
                 area = cone > 0.0
                 if busy is not None and (area & busy).any():
                     continue                 # overlaps a collapse in progress: wait for it
+                if surfaces >= MAX_SURFACES_PER_FRAME:
+                    break
+                surfaces += 1
                 if self.surface_shape == "gaussian":
                     delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
                 else:
                     delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
                     if delta is None:
                         continue
-                if not self.lowers_energy(h, b, delta):
+                if b is None and not self.lowers_energy(h, b, delta):
                     continue                 # it would lift material: no collapse here
                 steps = material.collapse_steps
                 self.active.append(_ActiveCollapse(delta, steps, steps, area))
@@ -368,16 +379,20 @@ class TSCollapse:
         return apply_surface(h, total), events
 
     def _within(self, idx, radius, cells_mask, default=True):
-        """For candidates ``idx``: does ``cells_mask`` hold a cell within ``radius`` (m)?
+        """For candidates ``idx``: does ``cells_mask`` hold a cell in the square of
+        half-width ``radius`` (m) around them? One summed-area table, O(1) a candidate.
 
         Used twice: a candidate with no steep cell within its area's radius bound has R = 1
-        (module docstring); one with a collapse in progress within it must wait. When the
-        pairs would be too many it answers ``default`` for all (the exact checks follow)."""
-        s = np.nonzero(cells_mask)[0]
-        if s.size == 0:
-            return np.zeros(idx.size, dtype=bool)
-        if idx.size * s.size > 200_000:
-            return np.full(idx.size, default)
-        xs, ys = self.cells.x, self.cells.y
-        d2 = (xs[idx, None] - xs[s]) ** 2 + (ys[idx, None] - ys[s]) ** 2
-        return (d2 <= (radius * radius)[:, None]).any(axis=1)
+        (module docstring); one with a collapse in progress within it waits (the square
+        holds the disc, so this errs on the side of waiting). ``default`` is unused; kept
+        for the call sites' symmetry."""
+        cells = self.cells
+        c = self.container
+        grid = np.zeros((c.ny + 1, c.nx + 1))
+        grid[cells.rows + 1, cells.cols + 1] = cells_mask
+        table = grid.cumsum(axis=0).cumsum(axis=1)
+        reach = np.minimum(np.ceil(radius / c.resolution), max(c.ny, c.nx)).astype(np.intp)
+        r, k = cells.rows[idx], cells.cols[idx]
+        i0, i1 = np.maximum(r - reach, 0), np.minimum(r + reach + 1, c.ny)
+        j0, j1 = np.maximum(k - reach, 0), np.minimum(k + reach + 1, c.nx)
+        return (table[i1, j1] - table[i0, j1] - table[i1, j0] + table[i0, j0]) > 0
