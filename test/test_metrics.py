@@ -119,7 +119,7 @@ def test_error_against_reference_of_the_default_scene(tmp_path):
 
 
 def test_quick_accuracy_rows_and_chart(tmp_path):
-    from gib_ros.bench.accuracy import pareto_front, run_accuracy, write_chart
+    from gib_ros.bench.accuracy import accuracy_table, pareto_front, run_accuracy, write_chart
     rows = run_accuracy(quick=True)
     keys = {"model", "vertices", "setting", "scene", "error", "max_slope_deg",
             "settle_frames", "settle_s", "steps_per_s"}
@@ -131,3 +131,5 @@ def test_quick_accuracy_rows_and_chart(tmp_path):
     with open(path, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     assert pareto_front([(1.0, 1.0), (2.0, 0.5), (2.5, 0.7), (0.5, 3.0)]) == [3, 0, 1]
+    table = accuracy_table(rows)
+    assert table.count("\n| spike | ") == 3 and "| tilt_held | ts |" in table

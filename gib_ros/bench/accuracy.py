@@ -197,7 +197,8 @@ def run_accuracy(quick: bool = False, log=None) -> list[dict]:
                          "max_slope_deg": max_slope_deg(hc, gc.mask, gc.resolution, b),
                          "settle_frames": itc, "settle_s": sc,
                          "steps_per_s": itc / sc if sc > 0 else float("inf"),
-                         "settled": okc, "spilled": 0.0, "resolution": dx})
+                         "settled": okc, "resolution": dx,
+                         "spilled": VOLUME - float(hc.sum()) * dx * dx})  # poured at the rim
             say(_line(rows[-1]))
         for model, values in settings.items():
             for setting in values:
@@ -225,6 +226,30 @@ def pareto_front(points):
             front.append(i)
             best = points[i][1]
     return front
+
+
+def accuracy_table(rows) -> str:
+    """A markdown summary for the README: per scene and method, the range of errors (with
+    the setting/vertices of the best), of wall times to settle, of the steepest settled
+    slope, the runs that did not settle, and the volume kept in the skillet (m^3)."""
+    out = ["| scene | method | error (best at setting/vertices) | settle (s) | "
+           "max slope (deg) | not settled | kept (1e-4 m^3) |", "|---|---|---|---|---|---|---|"]
+    for name in SCENES:
+        for model in MARKERS:
+            sub = [r for r in rows if r["scene"] == name and r["model"] == model]
+            if not sub:
+                continue
+            best = min(sub, key=lambda r: r["error"])
+            err = [r["error"] for r in sub]
+            sec = [r["settle_s"] for r in sub]
+            slope = [r["max_slope_deg"] for r in sub]
+            kept = [(VOLUME - r.get("spilled", 0.0)) * 1e4 for r in sub]
+            out.append(f"| {name} | {model} | {min(err):.3f} to {max(err):.3f} "
+                       f"({best['setting']}/{best['vertices']}) | {min(sec):.3g} to "
+                       f"{max(sec):.3g} | {min(slope):.1f} to {max(slope):.1f} | "
+                       f"{sum(not r.get('settled', True) for r in sub)} of {len(sub)} | "
+                       f"{min(kept):.2f} to {max(kept):.2f} |")
+    return "\n".join(out)
 
 
 MARKERS = {"ts": ("o", "tab:blue", "TS collapse (§III)"),
@@ -314,7 +339,7 @@ def bench_cli(doc, run, write, flag, argv=None, report=None):
 
 
 def main(argv=None):
-    bench_cli(__doc__, run_accuracy, write_chart, "--chart", argv)
+    bench_cli(__doc__, run_accuracy, write_chart, "--chart", argv, accuracy_table)
 
 
 if __name__ == "__main__":
