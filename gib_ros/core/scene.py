@@ -32,6 +32,7 @@ DEFAULTS = {
     "collapse_model": "ts",
     "ts_surface": "cone",
     "initial": {"preset": "pile", "volume": 3.0e-4},
+    "auto_error_target": 0.05,
 }
 
 INITIAL_PRESETS = ("pile", "column", "flat", "spike", "none")
@@ -168,6 +169,8 @@ class Scene:
         if unknown:
             raise SceneError("scene", f"unknown field(s) {sorted(unknown)}; known: {sorted(DEFAULTS)}")
         spec = {**DEFAULTS, **data}
+        if spec["resolution"] == "auto":
+            spec["resolution"] = cls.auto_resolution(spec)["resolution"]
         container = build_container(spec["container"], spec["wall_height"], spec["resolution"])
         material = material_from(spec["material"])
         model = spec["collapse_model"]
@@ -178,6 +181,17 @@ class Scene:
         heights = initial_heights(container, spec["initial"], material)
         heights.setflags(write=False)
         return cls(spec=spec, container=container, material=material, collapse_model=model, initial=heights)
+
+    @staticmethod
+    def auto_resolution(spec: dict) -> dict:
+        """Resolve ``resolution: auto`` (see :mod:`gib_ros.core.auto_resolution`)."""
+        from .auto_resolution import pick_resolution
+        initial = spec.get("initial")
+        if isinstance(initial, (str, Path, np.ndarray)) or (isinstance(initial, dict) and "heights" in initial):
+            raise SceneError("resolution", "'auto' needs a preset initial scene: a heights array "
+                                           "belongs to one grid")
+        target = _number("auto_error_target", spec.get("auto_error_target", 0.05))
+        return pick_resolution({k: v for k, v in spec.items() if k != "auto_error_target"}, target)
 
     def to_dict(self) -> dict:
         """The plain data this scene was built from (with defaults filled in)."""
