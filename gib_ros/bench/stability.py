@@ -103,7 +103,7 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, max_frames=1500, hold
         else float("nan")
     if not settled and "non-finite" not in flags:
         flags.add("no settling")
-    if settled and slope > m.angle_of_repose_deg + SLOPE_TOL_DEG:
+    if settled and slope > m.angle_of_repose_deg + SLOPE_TOL_DEG + 1e-9:   # not round-off
         flags.add("too steep")
     label = next((lab for lab in LABELS[1:] if lab in flags), "stable")
     return {"label": label, "flags": sorted(flags), "frames": frames, "settled": settled,
