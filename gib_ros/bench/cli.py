@@ -175,8 +175,9 @@ def node_latency(samples: int = 400) -> dict:
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        node = make_simulator_node({"resolution": dx, "step_on_pose": True, "rate_hz": 1.0,
+        node = make_simulator_node({"resolution": dx, "step_on_pose": True, "rate_hz": 60.0,
                                     "keepalive_s": 1000.0}, context=context)
+        node.pause_timer()        # steps come from the poses only (dt = 1 / 60 s each)
         client = rclpy.create_node("gib_bench_client", context=context)
         received = []
         client.create_subscription(Image, "gib/height_field", lambda m: received.append(time.perf_counter()),

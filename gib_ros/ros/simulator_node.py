@@ -122,6 +122,12 @@ class GibSimulatorNode(Node):
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(1.0 / self._values['rate_hz'], self.step_once)
 
+    def pause_timer(self):
+        """Stop stepping on the timer (benchmarks step with ``step_on_pose`` or ``step_once``);
+        a later change of ``rate_hz`` starts it again."""
+        if self._timer is not None:
+            self._timer.cancel()
+
     def step_once(self):
         """Run one simulation step now and publish what it produced; returns the StepResult."""
         with self._lock:
