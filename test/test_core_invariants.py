@@ -76,3 +76,15 @@ def test_bad_gravity_and_dt_are_refused_and_change_nothing():
         with pytest.raises(ValueError, match="dt"):
             sim.step(dt=dt)
     assert np.array_equal(sim.heights, before) and sim.frame == 0
+
+
+def test_step_takes_an_orientation_quaternion():
+    from gib_ros.core import quaternion_from_tilt, tilt_from_gravity
+    sim = Simulator()
+    sim.step(orientation=quaternion_from_tilt(10.0, -5.0))
+    roll, pitch = tilt_from_gravity(sim.gravity)
+    assert roll == pytest.approx(10.0) and pitch == pytest.approx(-5.0)
+    with pytest.raises(ValueError):
+        sim.step(orientation=(0.0, 0.0, 0.0, 0.0))
+    with pytest.raises(ValueError):
+        sim.step(gravity=(0, 0, -1), orientation=(0, 0, 0, 1))

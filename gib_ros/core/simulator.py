@@ -26,7 +26,8 @@ import numpy as np
 
 from .errors import SceneError
 from .events import CollapseEvent, StepResult
-from .gravity import LEVEL_GRAVITY, bottom_elevation, tilt_angle_deg, unit_gravity
+from .gravity import (LEVEL_GRAVITY, bottom_elevation, gravity_from_quaternion, tilt_angle_deg,
+                      unit_gravity)
 from .local_collapse import LocalCollapse
 from .manipulation_ts import pour_over_rim, slide, slide_speed
 from .scene import Scene, validate_heights
@@ -126,9 +127,15 @@ class Simulator:
                 self._b_slope = sin_a / self._up[2]
 
     # -- one frame ---------------------------------------------------------------------
-    def step(self, gravity=None, dt: float = 1.0 / 60.0) -> StepResult:
+    def step(self, gravity=None, dt: float = 1.0 / 60.0, orientation=None) -> StepResult:
         """Advance one frame of ``dt`` seconds under ``gravity`` (container frame, any
-        length > 0; None keeps the last). ValueError for a bad gravity or dt (state unchanged)."""
+        length > 0; None keeps the last), or under the container's ``orientation``, a
+        quaternion (x, y, z, w) from the container to a z-up world. ValueError for a bad
+        gravity, orientation or dt (state unchanged)."""
+        if orientation is not None:
+            if gravity is not None:
+                raise ValueError("give gravity or orientation, not both")
+            gravity = gravity_from_quaternion(*orientation)
         try:
             dt = float(dt)
         except (TypeError, ValueError):
