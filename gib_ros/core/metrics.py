@@ -161,7 +161,7 @@ def reference_settled(h, grid, angle_deg, ref_resolution=None, gravity=None,
                       friction_angle_deg=None, vertices=None, wall_height=1.0, **settle_kw):
     """The reference's settled shape for the initial heights h on grid (m).
 
-    h is moved onto a finer grid of cell size ref_resolution (m; default grid.resolution / 3)
+    h is moved onto a finer grid of cell size ref_resolution (m; default grid.resolution / 2)
     with reference.resample (volume kept), the reference relaxation settles it there (bottom
     b from gravity if gravity is given, reference.bottom_from_gravity) and the result comes
     back as (heights on the fine grid, fine Grid, iterations, converged). The fine grid is a
@@ -169,7 +169,7 @@ def reference_settled(h, grid, angle_deg, ref_resolution=None, gravity=None,
     same extent as grid subdivided, with the mask taken from grid's mask at the fine centres.
     """
     g = Grid.of(grid)
-    dx_f = g.resolution / 3.0 if ref_resolution is None else float(ref_resolution)
+    dx_f = g.resolution / 2.0 if ref_resolution is None else float(ref_resolution)
     if vertices is not None:
         from .container import Container  # the core's grid builder (no ROS)
         fine = Grid.of(Container.build(vertices, wall_height, dx_f))
@@ -202,7 +202,9 @@ def error_against_reference(scene, ref_resolution=None, gravity=(0.0, 0.0, -1.0)
     scene: a scene dict (Scene.from_dict), a core Scene, or a core Simulator (whose *initial*
     heights are used; it is reset first). The model is stepped under the fixed gravity
     (container frame) until it settles (settle_simulator); the reference starts from the
-    same initial heights moved onto a grid of ref_resolution (m; default the model's dx / 3)
+    same initial heights moved onto a grid of ref_resolution (m; default the model's dx / 2:
+    on the default pile, dx / 3 gave the same error to 0.001 at 317 to 2000 vertices for
+    about three times the time)
     over the same container polygon, settles with the material's angle of repose and
     bottom-friction angle, and is remapped onto the model's grid for the L1 comparison.
     Returns the error (dimensionless), or with details=True a dict with "error",
@@ -222,7 +224,7 @@ def error_against_reference(scene, ref_resolution=None, gravity=(0.0, 0.0, -1.0)
     run = settle_simulator(sim, gravity=gravity, dt=dt, k=k, max_frames=max_frames)
     level = gravity is None or (gravity[0] == 0.0 and gravity[1] == 0.0)
     ref_g = None if level else gravity
-    dx_f = c.resolution / 3.0 if ref_resolution is None else float(ref_resolution)
+    dx_f = c.resolution / 2.0 if ref_resolution is None else float(ref_resolution)
     hr, fine, it, _ = reference_settled(h0, c, m.angle_of_repose_deg, dx_f, gravity=ref_g,
                                         friction_angle_deg=m.friction_angle_deg,
                                         vertices=c.vertices, wall_height=c.wall_height)
