@@ -44,7 +44,7 @@ def first_ratio(sim, model):
     """R of the highest final vertex candidate of ``sim``'s heights (level container)."""
     h = sim.container.cells.gather(np.array(sim.heights))
     idx = np.nonzero(model.candidates(h, h))[0]
-    apex = next(model.reduce(h, h, idx, sim.material.tan_repose))
+    apex = model.reduce(h, h, idx, sim.material.tan_repose)[0]
     return model.decide(apex, h, None, sim.material.tan_repose)[0]
 
 

@@ -159,7 +159,7 @@ def test_spill_events_when_poured(ros_context, executor, spin_until):
     node = make_simulator_node({}, context=ros_context)
     probe = Probe(ros_context, executor)
     executor.add_node(node)
-    q = quaternion_from_tilt(0.0, 45.0)
+    q = quaternion_from_tilt(0.0, 75.0)          # well past the angle of repose: it pours
     assert spin_until(executor, lambda: (probe.send(q) or True)
                       and any(e['kind'] == 'spill' for e in probe.events), timeout=20)
     spill = next(e for e in probe.events if e['kind'] == 'spill')

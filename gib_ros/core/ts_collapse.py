@@ -169,34 +169,45 @@ class TSCollapse:
         return np.asarray(h_apex, dtype=float) / (tan_repose - b_slope)
 
     # -- §III.D ---------------------------------------------------------------------
-    def reduce(self, phi: np.ndarray, h: np.ndarray, idx, tan_repose: float):
-        """Final vertex candidates (x, y, phi_apex, h_apex), highest first (§III.D).
+    def reduce(self, phi: np.ndarray, h: np.ndarray, idx, tan_repose: float, limit=None) -> list:
+        """Final vertex candidates [(x, y, phi_apex, h_apex)], highest first (§III.D).
 
-        ``idx``: the candidates' cells. A generator: a frame that stops judging early
-        (MAX_DECISIONS_PER_FRAME) does not pay for reducing the rest.
+        ``idx``: the candidates' cells; ``limit``: stop after this many (a frame judges at
+        most MAX_DECISIONS_PER_FRAME). The pairwise cone tests are one k x k matrix; the
+        greedy pass over it keeps the paper's order: a candidate dropped by a kept one drops
+        nothing itself.
         """
         if len(idx) == 0:
-            return
+            return []
         z = phi[idx]
         order = np.argsort(-z, kind="stable")
         idx, zs = idx[order], z[order]
         hs = h[idx]
         xs, ys = self.cells.x[idx], self.cells.y[idx]
-        alive = np.ones(zs.size, dtype=bool)
         tie = 1e-9 * max(1.0, float(np.max(np.abs(zs))))
+        if zs.size > 600:                     # keep the matrix small; the rest waits a frame
+            idx, zs, hs, xs, ys = idx[:600], zs[:600], hs[:600], xs[:600], ys[:600]
+        r = np.hypot(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :])
+        covered = (zs[None, :] <= zs[:, None] - r * tan_repose + tie) | (
+            (np.abs(zs[None, :] - zs[:, None]) <= tie) & (r * tan_repose <= hs[:, None]))
+        alive = np.ones(zs.size, dtype=bool)
+        kept = []
         for k in range(zs.size):
             if not alive[k]:
                 continue
-            r = np.hypot(xs - xs[k], ys - ys[k])
-            inside_cone = zs <= zs[k] - r * tan_repose + tie      # on the surface counts as inside
-            group = alive & (np.abs(zs - zs[k]) <= tie) & (r * tan_repose <= hs[k])
-            alive &= ~(inside_cone | group)
+            group = covered[k] & alive & (np.abs(zs - zs[k]) <= tie)
+            group[k] = True
+            alive &= ~covered[k]
+            alive[k] = False
             n = int(np.count_nonzero(group))
             if n == 1:
-                yield (float(xs[k]), float(ys[k]), float(zs[k]), float(hs[k]))
+                kept.append((float(xs[k]), float(ys[k]), float(zs[k]), float(hs[k])))
             else:
-                yield (float(xs[group].sum()) / n, float(ys[group].sum()) / n, float(zs[k]),
-                       float(hs[group].sum()) / n)
+                kept.append((float(xs[group].sum()) / n, float(ys[group].sum()) / n, float(zs[k]),
+                             float(hs[group].sum()) / n))
+            if limit is not None and len(kept) >= limit:
+                break
+        return kept
 
     # -- §III.E -------------------------------------------------------------------------
     def decide(self, apex, h, b, tan_repose):
@@ -212,6 +223,23 @@ class TSCollapse:
         v_p = float(cone.sum())
         v_gib = float(np.minimum(h, cone).sum())
         return (v_gib / v_p if v_p > 0.0 else 1.0), v_gib, r, cone
+
+    def decide_many(self, apexes, h, b, tan_repose):
+        """:meth:`decide` for several apexes at once: arrays R (k), V_GIB (k), r and cone (k x n)."""
+        ax = np.array([a[0] for a in apexes])[:, None]
+        ay = np.array([a[1] for a in apexes])[:, None]
+        az = np.array([a[2] for a in apexes])[:, None]
+        r = np.hypot(self.cells.x[None, :] - ax, self.cells.y[None, :] - ay)
+        cone = az - r * tan_repose
+        if b is not None:
+            cone -= b[None, :]
+        np.maximum(cone, 0.0, out=cone)
+        rim = self.cells.rim
+        cone[:, rim] = np.minimum(cone[:, rim], self.container.wall_height)
+        v_p = cone.sum(axis=1)
+        v_gib = np.minimum(h[None, :], cone).sum(axis=1)
+        ratio = np.where(v_p > 0.0, v_gib / np.where(v_p > 0.0, v_p, 1.0), 1.0)
+        return ratio, v_gib, r, cone
 
     # -- §III.B -------------------------------------------------------------------------
     def gaussian_surface(self, r, h_apex, ratio, v_gib):
@@ -232,7 +260,7 @@ class TSCollapse:
         After = clip(a - r tan(theta) - b, floor, cap) on the area: floor = min(h, f0) with
         f0 the lowest height on the area's inner edge (a pile on a layer keeps the layer),
         raised to min(h, keep) where ``keep`` is the union of the cones of the candidates
-        found stable in this frame (a collapse does not undermine a stable neighbour, or
+        judged stable in this frame (a collapse does not undermine a stable neighbour, or
         the two would undo each other in turn);
         cap = the wall height on the rim cells (a collapse does not throw material over the
         wall while there is room below it) and no cap elsewhere. The apex a is solved so
@@ -329,45 +357,37 @@ class TSCollapse:
             if idx.size and busy is not None:
                 idx = idx[~self._within(idx, self.area_radius(h[idx], b_slope, tan_repose), busy,
                                         default=False)]
-            decisions = surfaces = 0
-            stable = None
-            if busy is not None:
-                bx, by = self.cells.x[busy], self.cells.y[busy]
-            for apex in self.reduce(phi, h, idx, tan_repose):
-                if decisions >= MAX_DECISIONS_PER_FRAME:
-                    break                    # the rest waits for the next frame
-                x, y, z, h_apex = apex
-                if busy is not None:
-                    reach = float(self.area_radius(h_apex, b_slope, tan_repose))
-                    if ((bx - x) ** 2 + (by - y) ** 2 <= reach * reach).any():
-                        continue             # a collapse in progress may lie in its area: wait
-                decisions += 1
-                ratio, v_gib, r, cone = self.decide(apex, h, b, tan_repose)
-                if ratio >= 1.0 - self.ratio_tolerance or v_gib <= 0.0:
-                    stable = cone if stable is None else np.maximum(stable, cone)
-                    continue
-                area = cone > 0.0
-                if busy is not None and (area & busy).any():
-                    continue                 # overlaps a collapse in progress: wait for it
-                if surfaces >= MAX_SURFACES_PER_FRAME:
-                    break
-                surfaces += 1
-                if self.surface_shape == "gaussian":
-                    delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
-                else:
-                    delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
-                    if delta is None:
-                        continue
-                if b is None and not self.lowers_energy(h, b, delta):
-                    continue                 # it would lift material: no collapse here
-                steps = material.collapse_steps
-                self.active.append(_ActiveCollapse(delta, steps, steps, area))
-                busy = area.copy() if busy is None else (busy | area)
-                bx, by = self.cells.x[busy], self.cells.y[busy]
-                events.append(CollapseEvent(
-                    x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
-                    volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
-                    steps=steps, model=self.model))
+            apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
+            if apexes:
+                ratios, v_gibs, rs, cones = self.decide_many(apexes, h, b, tan_repose)
+                unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
+                # what the stable cones of this frame stand on, kept by every collapse
+                stable = cones[~unstable].max(axis=0) if (~unstable).any() else None
+                surfaces = 0
+                for k in np.nonzero(unstable)[0]:
+                    x, y, z, h_apex = apexes[k]
+                    ratio, v_gib, r, cone = float(ratios[k]), float(v_gibs[k]), rs[k], cones[k]
+                    area = cone > 0.0
+                    if busy is not None and (area & busy).any():
+                        continue                 # overlaps a collapse in progress: wait for it
+                    if surfaces >= MAX_SURFACES_PER_FRAME:
+                        break
+                    surfaces += 1
+                    if self.surface_shape == "gaussian":
+                        delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
+                    else:
+                        delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
+                        if delta is None:
+                            continue
+                    if b is None and not self.lowers_energy(h, b, delta):
+                        continue                 # it would lift material: no collapse here
+                    steps = material.collapse_steps
+                    self.active.append(_ActiveCollapse(delta, steps, steps, area))
+                    busy = area.copy() if busy is None else (busy | area)
+                    events.append(CollapseEvent(
+                        x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
+                        volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
+                        steps=steps, model=self.model))
         if not self.active:
             return 0.0, events
         total = self.active[0].delta / self.active[0].steps
