@@ -123,3 +123,33 @@ def test_reference_energy_never_rises_on_a_tilted_bottom_either(heights, tilt, f
         pe = new
         if change == 0.0:
             break
+
+
+def test_classify_labels_non_finite_heights_and_a_steep_settled_pile():
+    real = Simulator(Scene.from_dict({"resolution": COARSE}))
+
+    class Broken:
+        container, material = real.container, real.material
+        spilled = 0.0
+
+        def __init__(self, heights, moves):
+            self.heights, self.moves = np.array(heights), moves
+            self.initial_volume = self.volume
+
+        @property
+        def volume(self):
+            return float(np.nansum(self.heights)) * self.container.cell_area
+
+        def step(self, gravity=None, dt=None):
+            out = self.moves(self.heights)
+            if out is not None:
+                self.heights = out
+            return type("R", (), {"moved": out is not None})()
+
+    nan = Broken(real.heights, lambda h: np.where(h == h.max(), np.nan, h))
+    assert classify(nan, max_frames=10)["label"] == "non-finite"
+    spike = np.zeros(real.container.shape)
+    spike[real.container.ny // 2, real.container.nx // 2] = 0.05      # 0.05 m over 0.026 m
+    steep = Broken(spike, lambda h: None)                             # never moves
+    row = classify(steep, max_frames=10)
+    assert row["label"] == "too steep" and row["settled"] and row["max_slope_deg"] > 60.0
