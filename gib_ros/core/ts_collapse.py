@@ -83,6 +83,10 @@ SURFACE_SHAPES = ("cone", "gaussian")
 #: rest are found again in the next frame. Bounds a frame's cost on a rough surface.
 MAX_DECISIONS_PER_FRAME = 8
 
+#: The reduction looks at the highest this-many candidates of a frame; lower ones are
+#: found again in the next frame, once the higher ones have collapsed.
+MAX_REDUCED_PER_FRAME = 160
+
 #: At most this many TS are built in one frame (a built TS may still be refused for lifting
 #: material, see :meth:`TSCollapse.lowers_energy`); the rest wait for the next frame.
 MAX_SURFACES_PER_FRAME = 2
@@ -173,9 +177,8 @@ class TSCollapse:
         """Final vertex candidates [(x, y, phi_apex, h_apex)], highest first (§III.D).
 
         ``idx``: the candidates' cells; ``limit``: stop after this many (a frame judges at
-        most MAX_DECISIONS_PER_FRAME). The pairwise cone tests are one k x k matrix; the
-        greedy pass over it keeps the paper's order: a candidate dropped by a kept one drops
-        nothing itself.
+        most MAX_DECISIONS_PER_FRAME). Greedy in the paper's order: each kept candidate
+        drops those inside its cone; a dropped one drops nothing itself.
         """
         if len(idx) == 0:
             return []
@@ -185,19 +188,23 @@ class TSCollapse:
         hs = h[idx]
         xs, ys = self.cells.x[idx], self.cells.y[idx]
         tie = 1e-9 * max(1.0, float(np.max(np.abs(zs))))
-        if zs.size > 600:                     # keep the matrix small; the rest waits a frame
-            idx, zs, hs, xs, ys = idx[:600], zs[:600], hs[:600], xs[:600], ys[:600]
-        r = np.hypot(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :])
-        covered = (zs[None, :] <= zs[:, None] - r * tan_repose + tie) | (
-            (np.abs(zs[None, :] - zs[:, None]) <= tie) & (r * tan_repose <= hs[:, None]))
+        if zs.size > MAX_REDUCED_PER_FRAME:   # the rest waits a frame
+            m = MAX_REDUCED_PER_FRAME
+            idx, zs, hs, xs, ys = idx[:m], zs[:m], hs[:m], xs[:m], ys[:m]
         alive = np.ones(zs.size, dtype=bool)
         kept = []
-        for k in range(zs.size):
-            if not alive[k]:
-                continue
-            group = covered[k] & alive & (np.abs(zs - zs[k]) <= tie)
+        k = 0
+        while True:
+            rest = np.flatnonzero(alive[k:])
+            if rest.size == 0:
+                break
+            k += int(rest[0])                          # the highest candidate still alive
+            slope = np.hypot(xs - xs[k], ys - ys[k]) * tan_repose
+            level = np.abs(zs - zs[k]) <= tie
+            covered = (zs <= zs[k] - slope + tie) | (level & (slope <= hs[k]))
+            group = covered & alive & level
             group[k] = True
-            alive &= ~covered[k]
+            alive &= ~covered
             alive[k] = False
             n = int(np.count_nonzero(group))
             if n == 1:
