@@ -1,7 +1,7 @@
 """The reference solver: a slow but trusted settled shape for the angle-of-repose physics.
 
 Family: slope-flow avalanche (Kim, Pavlov, Johnson 2019, arXiv:1908.02745) and thermal
-erosion (Musgrave, Kolb, Mace 1989); see docs/paper-notes.md, "Other height-field methods".
+erosion (Musgrave, Kolb, Mace 1989); see the shared paper notes, "Other height-field methods".
 Neither of the two models of the paper (the conventional collapse, §II.C, and the TS collapse,
 §III) is used here; this is the yardstick they are measured against.
 
@@ -14,12 +14,13 @@ The relaxation, per iteration (all at once, a Jacobi update, so there is no scan
   knight moves at dx*sqrt(5)); each pair's threshold is T_ij = d_ij * tan(theta), so the slope
   is distance-correct. 8 neighbours make octagonal piles (an apothem-to-vertex ratio of 1.082),
   16 make 16-gons (1.028): the 16 stencil is the more isotropic and is the default.
-* The pair's excess e = |z_i - z_j| - T_ij (if positive) gives a flux q = e / (2 N) (heights in
-  metres, N = number of stencil directions) from the higher to the lower cell. A flux limiter
-  scales all outflows of a cell by min(1, h / outflow), so no cell gives more than it holds: no
-  negative heights. With q <= e / (2 N) the potential energy sum(z^2) / 2 falls strictly at
-  every iteration in which anything moves (Cauchy-Schwarz on the simultaneous update: the
-  change is at most sum over pairs of q (N q - (z_i - z_j)) < 0), so it cannot oscillate.
+* The pair's excess e = |z_i - z_j| - T_ij (if positive) gives a flux q = rate * e / (2 N)
+  (heights in metres, N = number of stencil directions, rate in (0, 2), default 1.9) from
+  the higher to the lower cell. A flux limiter scales all outflows of a cell by
+  min(1, h / outflow), so no cell gives more than it holds: no negative heights. Since
+  N q < e <= z_i - z_j, the potential energy sum(z^2) / 2 falls strictly at every iteration
+  in which anything moves (Cauchy-Schwarz on the simultaneous update: the change is at most
+  the sum over pairs of q (N q - (z_i - z_j)) < 0), so it cannot oscillate.
 * Walls are closed: a pair exchanges only if both cells are inside the mask; cells outside hold
   nothing. Every pair adds to one cell exactly what it takes from the other, so volume is
   conserved to rounding.
