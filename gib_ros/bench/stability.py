@@ -7,7 +7,8 @@ with collapse_model set per model): resolution (vertices), the progress knob (ts
 collapse_steps, §III.B) or passes per frame (local: local_passes, §II.C), the tilt size and
 its rate (a tilt about y that ramps up, is held, ramps back down and ends level; the rate
 and dt rows use a 25 deg tilt), the initial pile's flank angle (steepness), and the time
-step dt. The shipped defaults themselves are one more run ("default", level). Each run is labelled (first that applies):
+step dt; the tilt sizes again at 901 and 2100 vertices (two factors together). The shipped
+defaults themselves are one more run ("default", level). Each run is labelled (first that applies):
 
 * ``non-finite`` : a height became NaN/inf or negative (below -1e-12 m) in some frame;
 * ``volume drift``: |volume + spilled - initial| / initial > VOLUME_TOL at some frame;
@@ -43,6 +44,8 @@ FACTORS = {
     "pile_deg": (45.0, 70.0, 85.0),
     "dt": (1.0 / 240.0, 1.0 / 30.0, 0.2),
 }
+#: Tilt sizes are also swept at these finer grids (resolution and tilt together).
+COMBINED_VERTICES = (901, 2100)
 DEFAULT_RUN = {"vertices": None, "knob": None, "tilt_deg": 0.0, "ramp_s": 0.5,
                "pile_deg": None, "dt": 1.0 / 60.0}
 
@@ -124,6 +127,9 @@ def sweep_runs(model, quick=False):
             if factor in ("ramp_s", "dt"):
                 run["tilt_deg"] = 25.0          # rate and time step matter under a tilt
             runs.append((factor, v, run))
+    for n in COMBINED_VERTICES[:1] if quick else COMBINED_VERTICES:
+        for v in FACTORS["tilt_deg"][:1] if quick else FACTORS["tilt_deg"]:
+            runs.append((f"tilt_deg@{n}", v, dict(DEFAULT_RUN, tilt_deg=v, vertices=n)))
     return runs
 
 
@@ -155,6 +161,8 @@ def _fmt(v):
 
 def factor_label(model, factor):
     """Display name of a swept factor (units, and the knob's name for the model)."""
+    if factor.startswith("tilt_deg@"):
+        return f"tilt (deg), {factor.split('@')[1]} vertices"
     return {"knob": "collapse_steps" if model == "ts" else "local_passes",
             "tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
             "pile_deg": "pile flank (deg)", "dt": "dt (s), tilt 25"}.get(factor, factor)
@@ -208,7 +216,8 @@ def write_stability_map(rows, path="docs/stability_map.png"):
         ax.set_title(f"{model} model", fontsize=10)
     handles = [Patch(color=c, label=lab) for lab, c in COLOURS.items()]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7)
-    fig.suptitle("Stability map: one factor varied at a time around the shipped defaults",
+    fig.suptitle("Stability map: one factor at a time around the shipped defaults; last rows: "
+                 "tilt and resolution together",
                  fontsize=10)
     return save_figure(fig, path, rect=(0, 0.08, 1, 0.95))
 
