@@ -195,10 +195,9 @@ class TSCollapse:
         kept = []
         k = 0
         while True:
-            rest = np.flatnonzero(alive[k:])
-            if rest.size == 0:
+            k += int(alive[k:].argmax())                # the highest candidate still alive
+            if not alive[k]:
                 break
-            k += int(rest[0])                          # the highest candidate still alive
             slope = np.hypot(xs - xs[k], ys - ys[k]) * tan_repose
             level = np.abs(zs - zs[k]) <= tie
             covered = (zs <= zs[k] - slope + tie) | (level & (slope <= hs[k]))
@@ -358,10 +357,12 @@ class TSCollapse:
                     busy |= c.area
                 cand &= ~busy
             idx = np.nonzero(cand)[0]
-            if idx.size:
+            # prune only when there are more candidates than a frame judges: judging a few
+            # costs less than pruning them, and the judgement is exact
+            if idx.size > MAX_DECISIONS_PER_FRAME:
                 reach = self.area_radius(h[idx], b_slope, tan_repose)
                 idx = idx[self._within(idx, reach + self.container.resolution, steep)]
-            if idx.size and busy is not None:
+            if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
                 idx = idx[~self._within(idx, self.area_radius(h[idx], b_slope, tan_repose), busy,
                                         default=False)]
             apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
