@@ -81,7 +81,7 @@ SURFACE_SHAPES = ("cone", "gaussian")
 
 #: At most this many final candidates are judged (eq. 5) in one frame, highest first; the
 #: rest are found again in the next frame. Bounds a frame's cost on a rough surface.
-MAX_DECISIONS_PER_FRAME = 8
+MAX_DECISIONS_PER_FRAME = 6
 
 #: The reduction looks at the highest this-many candidates of a frame; lower ones are
 #: found again in the next frame, once the higher ones have collapsed.
@@ -407,8 +407,9 @@ class TSCollapse:
         return apply_surface(h, total), events
 
     def _within(self, idx, radius, cells_mask, default=True):
-        """For candidates ``idx``: does ``cells_mask`` hold a cell in the square of
-        half-width ``radius`` (m) around them? One summed-area table, O(1) a candidate.
+        """For candidates ``idx``: does ``cells_mask`` hold a cell within ``radius`` (m) of
+        them? Exact discs when the pairs are few, else the enclosing squares from one
+        summed-area table, O(1) a candidate.
 
         Used twice: a candidate with no steep cell within its area's radius bound has R = 1
         (module docstring); one with a collapse in progress within it waits (the square
@@ -416,6 +417,10 @@ class TSCollapse:
         for the call sites' symmetry."""
         cells = self.cells
         c = self.container
+        marked = np.flatnonzero(cells_mask)
+        if idx.size * marked.size <= 20_000:          # few pairs: exact discs, cheaper
+            d2 = (cells.x[idx, None] - cells.x[marked]) ** 2 + (cells.y[idx, None] - cells.y[marked]) ** 2
+            return (d2 <= (radius * radius)[:, None]).any(axis=1)
         grid = np.zeros((c.ny + 1, c.nx + 1))
         grid[cells.rows + 1, cells.cols + 1] = cells_mask
         table = grid.cumsum(axis=0).cumsum(axis=1)
