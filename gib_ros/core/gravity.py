@@ -24,6 +24,17 @@ TIPPED_OVER_DEG = 89.0
 
 def unit_gravity(g) -> np.ndarray:
     """Unit gravity vector from any vector of finite, non-zero length (ValueError otherwise)."""
+    if len(g) == 3:                                    # the common case, without numpy calls
+        try:
+            x, y, z = float(g[0]), float(g[1]), float(g[2])
+        except (TypeError, ValueError):
+            raise ValueError(f"gravity must be 3 finite numbers, got {g!r}") from None
+        n = math.sqrt(x * x + y * y + z * z)
+        if not math.isfinite(n):
+            raise ValueError(f"gravity must be 3 finite numbers, got {g!r}")
+        if n < 1e-9:
+            raise ValueError(f"gravity must have a non-zero length, got {g!r}")
+        return np.array((x / n, y / n, z / n))
     v = np.asarray(g, dtype=float).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"gravity must be 3 finite numbers, got {g!r}")

@@ -85,7 +85,7 @@ MAX_DECISIONS_PER_FRAME = 6
 
 #: The reduction looks at the highest this-many candidates of a frame; lower ones are
 #: found again in the next frame, once the higher ones have collapsed.
-MAX_REDUCED_PER_FRAME = 160
+MAX_REDUCED_PER_FRAME = 48
 
 #: At most this many TS are built in one frame (a built TS may still be refused for lifting
 #: material, see :meth:`TSCollapse.lowers_energy`); the rest wait for the next frame.
@@ -191,6 +191,10 @@ class TSCollapse:
         if zs.size > MAX_REDUCED_PER_FRAME:   # the rest waits a frame
             m = MAX_REDUCED_PER_FRAME
             idx, zs, hs, xs, ys = idx[:m], zs[:m], hs[:m], xs[:m], ys[:m]
+        # the cone tests between all pairs, one small matrix (k <= MAX_REDUCED_PER_FRAME)
+        slope = np.hypot(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :]) * tan_repose
+        level = np.abs(zs[:, None] - zs[None, :]) <= tie
+        covered = (zs[None, :] <= zs[:, None] - slope + tie) | (level & (slope <= hs[:, None]))
         alive = np.ones(zs.size, dtype=bool)
         kept = []
         k = 0
@@ -198,12 +202,9 @@ class TSCollapse:
             k += int(alive[k:].argmax())                # the highest candidate still alive
             if not alive[k]:
                 break
-            slope = np.hypot(xs - xs[k], ys - ys[k]) * tan_repose
-            level = np.abs(zs - zs[k]) <= tie
-            covered = (zs <= zs[k] - slope + tie) | (level & (slope <= hs[k]))
-            group = covered & alive & level
+            group = covered[k] & alive & level[k]
             group[k] = True
-            alive &= ~covered
+            alive &= ~covered[k]
             alive[k] = False
             n = int(np.count_nonzero(group))
             if n == 1:
