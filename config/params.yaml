@@ -14,6 +14,7 @@
       vertices: [-0.12, -0.12, 0.12, -0.12, 0.12, 0.12, -0.12, 0.12]  # m, flat x0 y0 x1 y1 ... (polygon)
       wall_height: 0.05        # m                                           [0.001, 2]
     resolution: 0.013          # m, cell size                                [0.0005, 1]
+    resolution_auto: false     # pick the coarsest grid within 5 % of the reference instead
     material: fried_rice       # preset name in materials.yaml
     collapse_model: ts         # ts (paper section III) | local (section II.C)
     initial_heights: ""        # .npy (rows, cols) heights in m; "" = default skillet of fried rice

@@ -292,3 +292,13 @@ def test_keepalive_republishes_an_unchanged_field(ros_context, executor, spin_un
     # nothing moves and the pose never changes: one field per keepalive_s, not one per step
     assert sent >= 1
     assert sent <= elapsed / 0.2 + 2 and sent < (node.steps - s0) / 2
+
+
+def test_resolution_auto_picks_the_cores_choice(ros_context):
+    node = make_simulator_node({'resolution_auto': True}, context=ros_context)
+    try:
+        expected = Scene.from_dict({'resolution': 'auto'}).container.resolution
+        assert node.simulator.container.resolution == pytest.approx(expected)
+        assert node.simulator.container.resolution != pytest.approx(0.013)
+    finally:
+        node.destroy_node()

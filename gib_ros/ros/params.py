@@ -43,6 +43,9 @@ SIMULATOR_PARAMS = (
     Spec('container.wall_height', 0.05, 'Side wall height, m; material above it spills.',
          range=(0.001, 2.0)),
     Spec('resolution', 0.013, 'Grid cell size, m.', range=(0.0005, 1.0)),
+    Spec('resolution_auto', False, 'Ignore resolution and pick the coarsest grid whose '
+         'settled shape is within 5 % of the reference (core resolution: auto; a second or '
+         'so at start-up; needs the default scene, not initial_heights).'),
     Spec('material', 'fried_rice', 'Material preset name (config/materials.yaml).'),
     Spec('collapse_model', 'ts', "Collapse model: 'ts' (paper section III) or 'local' "
          "(section II.C).", choices=('ts', 'local')),
@@ -133,7 +136,7 @@ def scene_dict(values, heights=None):
                                                       for i in range(0, len(v), 2)]}
     d = {'container': container,
          'wall_height': float(values['container.wall_height']),
-         'resolution': float(values['resolution']),
+         'resolution': 'auto' if values.get('resolution_auto') else float(values['resolution']),
          'material': values['material'],
          'collapse_model': values['collapse_model']}
     if heights is not None:
