@@ -102,7 +102,6 @@ class Container:
     centre: tuple
     x: np.ndarray
     y: np.ndarray
-    neighbour_inside: dict = field(repr=False)
     cells: "CellVectors" = field(repr=False)
 
     @classmethod
@@ -123,19 +122,17 @@ class Container:
         mask = points_in_convex_polygon(v, x[None, :], y[:, None])
         if not mask.any():
             raise SceneError("resolution", f"{dx} m is too coarse: no cell centre lies inside the container")
-        inside = {}
         padded = np.pad(mask, 1, constant_values=False)
-        for dr, dc in AXIS_OFFSETS + DIAGONAL_OFFSETS:
-            inside[(dr, dc)] = padded[1 + dr:1 + dr + ny, 1 + dc:1 + dc + nx] & mask
-        rim = mask & ~np.logical_and.reduce([inside[o] for o in AXIS_OFFSETS])
+        rim = mask & ~np.logical_and.reduce([padded[1 + dr:1 + dr + ny, 1 + dc:1 + dc + nx]
+                                             for dr, dc in AXIS_OFFSETS])
         area2 = v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]
         cx = float(np.sum((v[:, 0] + np.roll(v[:, 0], -1)) * area2) / (3.0 * np.sum(area2)))
         cy = float(np.sum((v[:, 1] + np.roll(v[:, 1], -1)) * area2) / (3.0 * np.sum(area2)))
-        for arr in (v, mask, rim, x, y, *inside.values()):
+        for arr in (v, mask, rim, x, y):
             arr.setflags(write=False)
         return cls(vertices=v, wall_height=wall_height, resolution=dx, nx=nx, ny=ny,
                    origin=(float(x[0]), float(y[0])), mask=mask, rim=rim, centre=(cx, cy),
-                   x=x, y=y, neighbour_inside=inside, cells=CellVectors(mask, rim, x, y))
+                   x=x, y=y, cells=CellVectors(mask, rim, x, y))
 
     @property
     def shape(self) -> tuple:

@@ -364,8 +364,7 @@ class TSCollapse:
                 reach = self.area_radius(h[idx], b_slope, tan_repose)
                 idx = idx[self._within(idx, reach + self.container.resolution, steep)]
             if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
-                idx = idx[~self._within(idx, self.area_radius(h[idx], b_slope, tan_repose), busy,
-                                        default=False)]
+                idx = idx[~self._within(idx, self.area_radius(h[idx], b_slope, tan_repose), busy)]
             apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
             if apexes:
                 ratios, v_gibs, rs, cones = self.decide_many(apexes, h, b, tan_repose)
@@ -407,15 +406,14 @@ class TSCollapse:
         self.active = [c for c in self.active if c.remaining > 0]
         return apply_surface(h, total), events
 
-    def _within(self, idx, radius, cells_mask, default=True):
+    def _within(self, idx, radius, cells_mask):
         """For candidates ``idx``: does ``cells_mask`` hold a cell within ``radius`` (m) of
         them? Exact discs when the pairs are few, else the enclosing squares from one
         summed-area table, O(1) a candidate.
 
         Used twice: a candidate with no steep cell within its area's radius bound has R = 1
         (module docstring); one with a collapse in progress within it waits (the square
-        holds the disc, so this errs on the side of waiting). ``default`` is unused; kept
-        for the call sites' symmetry."""
+        holds the disc, so this errs on the side of waiting)."""
         cells = self.cells
         c = self.container
         marked = np.flatnonzero(cells_mask)
