@@ -18,9 +18,10 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
    (eq. 5). Summing V_p on the same cells as V_GIB (not eq. 4, which has no pi and ignores
    the walls; paper notes) keeps R = V_GIB / V_p exactly 1 for a pile that is itself a cone
    at the angle of repose. At the rim the cone is cut at the wall height (nothing stays
-   above the wall there), so a pile leaning on the wall can be stable too. The area (where gen > b) collapses when R < 1 -
-   ``ratio_tolerance``; the small tolerance keeps collapses too small to see from running
-   forever.
+   above the wall there), so a pile leaning on the wall can be stable too. The area (where
+   gen > b) collapses when R < 1 - ``ratio_tolerance``; the small tolerance keeps
+   collapses too small to see from running forever. A frame judges at most
+   MAX_DECISIONS_PER_FRAME final candidates, all on the same heights.
 4. **TS** (§III.B, Figs. 7-9): TS = (surface after) - (surface before), of equal volume,
    centred at P and scaled to the collapse area. ``surface_shape`` chooses the after
    surface:
@@ -31,11 +32,16 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
      A Gaussian of volume V that is stable (R = 1 needs its steepest slope,
      A e^(-1/2) / sigma, at most tan theta) stands only (e / 6)^(1/3) = 0.77 of the cone's
      height (3 V tan^2 theta / pi)^(1/3), and a taller one is not stable and collapses
-     again; so a pile made of Gaussians settles too flat (we measured 0.35-0.5 of the
-     cone's apex for a spike). The cone is the stable shape the R test itself accepts.
+     again; so a pile made of Gaussians settles too flat. The cone is the stable shape the
+     R test itself accepts. A spike of 3e-4 m^3 on the default skillet settles with its
+     apex at 0.87, 0.93 and 0.95 of the cone's at 13, 6.5 and 5 mm cells with the cone,
+     but 0.75 at 13 mm with the Gaussians.
    * ``"gaussian"``: the paper's literal TS, a narrow before-Gaussian of height h_P minus a
      wide after-Gaussian of height h_P R^(1/3) (the equal-volume cone's), both of volume
-     V_GIB (widths from ``V = 2 pi A sigma^2``). Kept for comparison.
+     V_GIB (widths from ``V = 2 pi A sigma^2``). Kept for comparison. Where the pile is no
+     Gaussian its TS can lift material; on a level container that TS is refused (below),
+     and on the same spike at 6.5 and 5 mm the collapse then stops with the apex still 5
+     and 23 times the cone's: a second reason for the cone.
 
    Either surface is sampled on the cells inside the container, so walls stay closed.
 5. **Progress** (§III.B, Figs. 19, 20): the TS is applied in ``steps`` equal parts over as
