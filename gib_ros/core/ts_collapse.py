@@ -87,7 +87,7 @@ SURFACE_SHAPES = ("cone", "gaussian")
 
 #: At most this many final candidates are judged (eq. 5) in one frame, highest first; the
 #: rest are found again in the next frame. Bounds a frame's cost on a rough surface.
-MAX_DECISIONS_PER_FRAME = 6
+MAX_DECISIONS_PER_FRAME = 4
 
 #: The reduction looks at the highest this-many candidates of a frame; lower ones are
 #: found again in the next frame, once the higher ones have collapsed.
