@@ -197,13 +197,15 @@ class CellVectors:
             nb = np.where(ok, index[np.clip(r, 0, ny - 1), np.clip(c, 0, nx - 1)], -1)
             self.neighbour[(dr, dc)] = np.where(nb >= 0, nb, own)
         self.stencil = np.stack([self.neighbour[o] for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
+        #: offset -> bool (n): is that neighbour inside (not a wall)?
+        self.inside = {o: nb != own for o, nb in self.neighbour.items()}
         self.distance = np.array([math.hypot(*o) for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
         self.x = x[self.cols].astype(float)
         self.y = y[self.rows].astype(float)
         self.rim = np.nonzero(rim[self.rows, self.cols])[0]
         self.index = index
         for arr in (self.rows, self.cols, self.stencil, self.x, self.y, self.rim, self.index,
-                    *self.neighbour.values()):
+                    *self.neighbour.values(), *self.inside.values()):
             arr.setflags(write=False)
 
     def gather(self, grid: np.ndarray) -> np.ndarray:

@@ -75,7 +75,7 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
                                        (cy / n_sub, (1 if d[1] > 0 else -1, 0), d[1])):
         if courant > 0.0:
             dst = cells.neighbour[offset]
-            axes.append((courant, dst, dst != np.arange(cells.n), dx * tan_friction * abs(component),
+            axes.append((courant, dst, cells.inside[offset], dx * tan_friction * abs(component),
                          abs(component) / share, dx * tan_repose * abs(component)))
     moved = 0.0
     n = cells.n

@@ -105,6 +105,9 @@ class _ActiveCollapse:
     steps: int
     area: np.ndarray        # bool cell vector, the collapse area
 
+    def __post_init__(self):
+        self.per_frame = self.delta / self.steps
+
 
 def apply_surface(h: np.ndarray, delta: np.ndarray) -> float:
     """Add ``delta`` (m) to the cell vector ``h`` in place, volume exact and h >= 0;
@@ -404,9 +407,9 @@ class TSCollapse:
                         steps=steps, model=self.model))
         if not self.active:
             return 0.0, events
-        total = self.active[0].delta / self.active[0].steps
+        total = self.active[0].per_frame.copy()
         for c in self.active[1:]:
-            total += c.delta / c.steps
+            total += c.per_frame
         for c in self.active:
             c.remaining -= 1
         self.active = [c for c in self.active if c.remaining > 0]
