@@ -280,9 +280,8 @@ class TSCollapse:
         the two would undo each other in turn);
         cap = the wall height on the rim cells (a collapse does not throw material over the
         wall while there is room below it) and no cap elsewhere. The apex a is solved so
-        that the area keeps its volume: f(a) is piecewise linear and non-decreasing, so the
-        uncapped case is exact with one sort, the capped one by bisection. If the capped
-        area cannot hold its volume the cap is dropped (and the excess later spills).
+        that the area keeps its volume, exactly (:meth:`_apex`). If the capped area cannot
+        hold its volume the cap is dropped (and the excess later spills).
         None if no apex exists.
         """
         cells = self.cells
@@ -296,45 +295,47 @@ class TSCollapse:
         c = r[area] * tan_repose
         if b is not None:
             c = c + b[area]
-        apex = self._apex_uncapped(c, floor, total)
-        if apex is None:
-            return None
-        after = np.maximum(apex - c, floor)
         rim = self._rim_mask[area]
-        wall = self.container.wall_height
-        if np.any(after[rim] > wall):
-            cap = np.where(rim, wall, np.inf)
-            fl = np.minimum(floor, cap)
-            capacity = float(np.where(rim, wall, 0.0).sum())
-            if not np.isfinite(cap).all() or capacity < total:
-                lo, hi = float(np.min(c + fl)), float(np.max(c)) + total + wall
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    if float(np.clip(mid - c, fl, cap).sum()) < total:
-                        lo = mid
-                    else:
-                        hi = mid
-                capped = np.clip(hi - c, fl, cap)
-                if abs(float(capped.sum()) - total) <= 1e-9 * max(total, 1e-12):
-                    after = capped
+        cap = np.where(rim, self.container.wall_height, np.inf)
+        floor = np.minimum(floor, cap)
+        apex = self._apex(c, floor, cap, total)
+        if apex is None:                      # the rim cannot hold it: no cap (it spills later)
+            cap = np.full_like(c, np.inf)
+            apex = self._apex(c, floor, cap, total)
+            if apex is None:
+                return None
+        after = np.clip(apex - c, floor, cap)
         delta = np.zeros_like(h)
         delta[area] = after - hv
         return delta
 
     @staticmethod
-    def _apex_uncapped(c, floor, total):
-        """Apex a with sum(max(a - c, floor)) = total, exactly (one sort), or None."""
-        # cells whose breakpoint k = c + floor lies below a give a - c, the others their floor
-        k = c + floor
-        order = np.argsort(k)
-        ks, cs, fs = k[order], c[order], floor[order]
-        m = np.arange(1, ks.size + 1)
-        tail = np.append(np.cumsum(fs[::-1])[::-1], 0.0)
-        a = (total + np.cumsum(cs) - tail[1:]) / m
-        ok = (a >= ks) & (np.append(ks[1:], np.inf) >= a)
-        if not ok.any():
-            return None
-        return float(a[np.argmax(ok)])
+    def _apex(c, floor, cap, total):
+        """Apex a with sum(clip(a - c, floor, cap)) = total, exactly, or None.
+
+        f(a) is piecewise linear and non-decreasing: a cell adds slope 1 between its
+        breakpoints c + floor and c + cap. One sort of the breakpoints, then the segment
+        that reaches ``total`` is interpolated.
+        """
+        start = c + floor
+        end = c + cap
+        finite = np.isfinite(end)
+        points = np.concatenate([start, end[finite]])
+        change = np.concatenate([np.ones(start.size), -np.ones(int(finite.sum()))])
+        order = np.argsort(points, kind="stable")
+        points, change = points[order], change[order]
+        slope = np.cumsum(change)                  # slope of f just after each point
+        f = float(floor.sum()) + np.concatenate([[0.0], np.cumsum(slope[:-1] * np.diff(points))])
+        reach = np.flatnonzero(f >= total - 1e-15 * max(abs(total), 1.0))
+        if reach.size:
+            i = int(reach[0])
+            if i == 0:
+                return float(points[0])
+            i -= 1                                 # total lies on the segment after point i
+            return float(points[i] + (total - f[i]) / slope[i]) if slope[i] > 0 else float(points[i + 1])
+        if slope[-1] <= 0:
+            return None                            # capped out: the area cannot hold it
+        return float(points[-1] + (total - f[-1]) / slope[-1])
 
     @staticmethod
     def lowers_energy(h, b, delta) -> bool:
