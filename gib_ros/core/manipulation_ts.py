@@ -83,21 +83,25 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
         phi = h + b
         fluxes = []
         film = h < FILM_HEIGHT
+        any_film = bool(film.any())
         for courant, dst, to_inside, threshold, weight, steepest in axes:
             h_dst = h[dst]
             drop = phi - phi[dst]
             open_face = to_inside & (drop > threshold) & (h >= h_dst)
-            # a film moves on whole, leaving no endless tail behind
-            q = np.where(open_face, np.where(film, weight * h, courant * h), 0.0)
+            q = h * courant
+            if any_film:                        # a film moves on whole, leaving no endless tail
+                q[film] = weight * h[film]
+            q *= open_face
             # into a column that cannot pass material on (it is jammed), pour no more than
             # levels the two: no overshoot, so a jammed pile never grows past what feeds it
-            level = np.maximum(0.5 * (h - h_dst), 0.0)
-            np.minimum(q, np.where(open_face[dst], q, level), out=q)
+            jam = open_face & ~open_face[dst]
+            if jam.any():
+                q[jam] = np.minimum(q[jam], 0.5 * (h[jam] - h_dst[jam]))
             # a surface falling downhill more steeply than the angle of repose runs down over
             # the pile in front, half its excess a substep (no overshoot), leaning or not
             run = to_inside & (drop > steepest)
             if run.any():
-                q = np.where(run, np.maximum(q, np.minimum(weight * h, 0.5 * (drop - steepest))), q)
+                q[run] = np.maximum(q[run], np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
             fluxes.append((dst, q))
         sub = 0.0
         for dst, q in fluxes:
