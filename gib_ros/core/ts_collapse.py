@@ -408,6 +408,13 @@ class TSCollapse:
                         steps=steps, model=self.model))
         if not self.active:
             return 0.0, events
+        if b is None:
+            # on a level container no frame may raise the potential energy, whatever was
+            # started while it was tilted: a collapse whose next part would is dropped
+            self.active = [c for c in self.active
+                           if float(np.dot(c.per_frame, 2.0 * h + c.per_frame)) <= 0.0]
+            if not self.active:
+                return 0.0, events
         total = self.active[0].per_frame.copy()
         for c in self.active[1:]:
             total += c.per_frame
