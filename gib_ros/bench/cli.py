@@ -4,7 +4,7 @@
     gib_bench --json          the same (plus idle cost and scaling) as one JSON object on stdout
     gib_bench --node          adds pose-in -> height-field-out latency of the ROS node (1343 vertices)
     gib_bench --chart         adds the speed-against-accuracy chart and the stability map (PNGs in docs/)
-    gib_bench --quick         fewer frames (a smoke run; the figures are noisier)
+    gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a temp dir)
 
 Method (Table I): a round skillet (r = 0.13 m) of fried rice gridded so that it has the
 paper's vertex count, a 5e-4 m^3 heap, and a scripted tilt that swings the skillet past
@@ -222,13 +222,20 @@ def node_latency(samples: int = 400) -> dict:
 
 
 def charts(quick: bool, log=None) -> dict:
-    """The speed-against-accuracy chart and the stability map (issue 4), rows for the JSON."""
+    """The speed-against-accuracy chart and the stability map (issue 4), rows for the JSON.
+
+    Written to docs/ (the README's pictures); a quick run writes to a temporary folder
+    instead, so that a smoke run never replaces them."""
+    import tempfile
     from gib_ros.bench.accuracy import run_accuracy, write_chart
     from gib_ros.bench.stability import run_stability, write_stability_map
+    out = tempfile.mkdtemp(prefix="gib_bench_") if quick else "docs"
     accuracy = run_accuracy(quick=quick, log=log)
-    write_chart(accuracy, "docs/speed_vs_accuracy.png")
+    write_chart(accuracy, f"{out}/speed_vs_accuracy.png")
     stability = run_stability(quick=quick, log=log)
-    write_stability_map(stability, "docs/stability_map.png")
+    write_stability_map(stability, f"{out}/stability_map.png")
+    if log:
+        log(f"wrote {out}/speed_vs_accuracy.png and {out}/stability_map.png")
     return {"accuracy": accuracy, "stability": stability}
 
 
@@ -263,7 +270,6 @@ def main(argv=None) -> int:
             f"p99 {n['latency_ms_p99']:.2f} ms ({n['samples']} samples, {n['lost']} lost)")
     if args.chart:
         out.update(charts(args.quick, log=log))
-        log("wrote docs/speed_vs_accuracy.png and docs/stability_map.png")
     if args.json:
         json.dump(out, sys.stdout, indent=1)
         sys.stdout.write("\n")
