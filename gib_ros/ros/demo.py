@@ -206,8 +206,10 @@ def _watch(args, out, text, n_lines, sim, bridge):
         p = save_height_png(after, info, out / 'after.png', 'after: %.1f cm^3, %d events'
                             % (v1 * 1e6, len(state['events'])))
         kinds = [e.get('kind') for e in state['events']]
+        # spilled as the node reported it (the images are float32: v0 - v1 rounds)
+        spilled = sum(e.get('volume') or 0.0 for e in state['events'] if e.get('kind') == 'spill')
         print('gib_demo: after: %.2f cm^3 in the container (%.2f cm^3 spilled), %d collapse '
-              'and %d spill events -> %s' % (v1 * 1e6, (v0 - v1) * 1e6, kinds.count('collapse'),
+              'and %d spill events -> %s' % (v1 * 1e6, spilled * 1e6, kinds.count('collapse'),
                                             kinds.count('spill'), p))
         return 0
     finally:
