@@ -50,6 +50,7 @@ class Simulator:
         self._hv = self._cells.gather(self._h)                     # the state: inside cells
         self._view = self._h.view()
         self._view.setflags(write=False)
+        self._mirror_stale = False
         self._set_gravity(np.array(LEVEL_GRAVITY))
         self.reset()
         if heights is not None:
@@ -85,6 +86,9 @@ class Simulator:
     @property
     def heights(self) -> np.ndarray:
         """Read-only view of the heights (m), rows along y, columns along x, 0 outside."""
+        if self._mirror_stale:
+            self._cells.scatter(self._hv, self._h)
+            self._mirror_stale = False
         return self._view
 
     @property
@@ -188,7 +192,7 @@ class Simulator:
         spilled = pour_over_rim(h, self._cells, self.container.wall_height) * cell_area
         self.spilled += spilled
         if moved > 0.0 or spilled > 0.0:
-            self._cells.scatter(h, self._h)
+            self._mirror_stale = True              # the (ny, nx) mirror is rebuilt when read
         busy = getattr(self._model, "busy", False)
         self._settled = moved == 0.0 and spilled == 0.0 and not busy and self._speed == 0.0
         return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
