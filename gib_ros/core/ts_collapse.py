@@ -227,21 +227,15 @@ class TSCollapse:
 
     # -- §III.E -------------------------------------------------------------------------
     def decide(self, apex, h, b, tan_repose):
-        """(R, V_GIB in m summed over cells, r in m, cone height above the bottom in m), eq. 5."""
-        x, y, z = apex[:3]
-        r = np.hypot(self.cells.x - x, self.cells.y - y)
-        cone = z - r * tan_repose
-        if b is not None:
-            cone -= b
-        np.maximum(cone, 0.0, out=cone)
-        rim = self.cells.rim
-        cone[rim] = np.minimum(cone[rim], self.container.wall_height)   # no cone above the rim
-        v_p = float(cone.sum())
-        v_gib = float(np.minimum(h, cone).sum())
-        return (v_gib / v_p if v_p > 0.0 else 1.0), v_gib, r, cone
+        """(R, V_GIB in m summed over cells, r in m, cone height above the bottom in m) for
+        one apex, eq. 5: one row of :meth:`decide_many`."""
+        ratio, v_gib, r, cone = self.decide_many([apex], h, b, tan_repose)
+        return float(ratio[0]), float(v_gib[0]), r[0], cone[0]
 
     def decide_many(self, apexes, h, b, tan_repose):
-        """:meth:`decide` for several apexes at once: arrays R (k), V_GIB (k), r and cone (k x n)."""
+        """Eq. 5 for several apexes at once: arrays R (k), V_GIB (k, m summed over cells),
+        r (k x n, m) and the cone height above the bottom (k x n, m), cut at the wall height
+        on the rim cells."""
         ax = np.array([a[0] for a in apexes])[:, None]
         ay = np.array([a[1] for a in apexes])[:, None]
         az = np.array([a[2] for a in apexes])[:, None]
@@ -372,9 +366,10 @@ class TSCollapse:
             # costs less than pruning them, and the judgement is exact
             if idx.size > MAX_DECISIONS_PER_FRAME:
                 reach = self.area_radius(h[idx], b_slope, tan_repose)
-                idx = idx[self._within(idx, reach + self.container.resolution, steep)]
-            if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
-                idx = idx[~self._within(idx, self.area_radius(h[idx], b_slope, tan_repose), busy)]
+                keep = self._within(idx, reach + self.container.resolution, steep)
+                idx, reach = idx[keep], reach[keep]
+                if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
+                    idx = idx[~self._within(idx, reach, busy)]
             apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
             if apexes:
                 ratios, v_gibs, rs, cones = self.decide_many(apexes, h, b, tan_repose)
