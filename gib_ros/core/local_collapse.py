@@ -52,6 +52,12 @@ class LocalCollapse:
         s2 = np.where(s2 == own, -1, s2)
         self._table = list(zip(own.tolist(), s1.tolist(), s2.tolist()))
 
+    #: The rule keeps nothing between frames (same interface as the §III model).
+    busy = False
+
+    def reset(self):
+        """Nothing to forget: the rule keeps no state between frames."""
+
     def step(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
         """Run ``passes`` sequential passes on the cell vector ``h`` in place.
 

@@ -50,7 +50,6 @@ class Simulator:
         self._hv = self._cells.gather(self._h)                     # the state: inside cells
         self._view = self._h.view()
         self._view.setflags(write=False)
-        self._mirror_stale = False
         self._set_gravity(np.array(LEVEL_GRAVITY))
         self.reset()
         if heights is not None:
@@ -80,8 +79,8 @@ class Simulator:
     def _restart(self):
         self._speed = 0.0
         self._settled = False
-        if hasattr(self._model, "reset"):
-            self._model.reset()
+        self._mirror_stale = False                  # callers just wrote both layouts
+        self._model.reset()
 
     @property
     def heights(self) -> np.ndarray:
@@ -162,7 +161,7 @@ class Simulator:
         if self._tipped:                              # on its side or upside down: all pours out
             spilled = float(h.sum()) * cell_area
             h[...] = 0.0
-            self._h[...] = 0.0
+            self._mirror_stale = True
             self.spilled += spilled
             self._settled = True
             return StepResult(spilled_volume=spilled, moved=spilled > 0.0, volume=0.0)
@@ -193,8 +192,8 @@ class Simulator:
         self.spilled += spilled
         if moved > 0.0 or spilled > 0.0:
             self._mirror_stale = True              # the (ny, nx) mirror is rebuilt when read
-        busy = getattr(self._model, "busy", False)
-        self._settled = moved == 0.0 and spilled == 0.0 and not busy and self._speed == 0.0
+        self._settled = (moved == 0.0 and spilled == 0.0 and not self._model.busy
+                         and self._speed == 0.0)
         return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
                           volume=float(h.sum()) * cell_area, slid_volume=slid, collapsed_volume=collapsed)
 
