@@ -31,7 +31,6 @@ from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_til
 
 TABLE1 = [(317, 1015), (529, 620), (901, 393), (1343, 203)]
 MODELS = ("ts", "local")
-SKILLET_RADIUS = 0.13
 RESTART_FRAMES = 600
 TURN_FRAMES = 100
 DT = 1.0 / 60.0
@@ -39,16 +38,8 @@ DT = 1.0 / 60.0
 
 def resolution_for(vertices: int) -> tuple:
     """(cell size m, vertices) of the default skillet closest to ``vertices`` cells inside."""
-    from gib_ros.core.scene import Scene
-    area = math.pi * SKILLET_RADIUS ** 2
-    guess = math.sqrt(area / vertices)
-    best = None
-    for dx in guess * np.linspace(0.94, 1.06, 121):
-        n = Scene.from_dict({"resolution": float(dx), "initial": {"preset": "none"}}).container.n_cells
-        key = (abs(n - vertices), abs(dx - guess))
-        if best is None or key < best[0]:
-            best = (key, float(dx), n)
-    return best[1], best[2]
+    from gib_ros.bench.accuracy import resolution_for_vertices
+    return resolution_for_vertices(vertices)
 
 
 def swing_gravity(frame: int) -> np.ndarray:
