@@ -75,7 +75,7 @@ def test_collapse_events_carry_every_field():
     event = sim.step().events[0]
     d = event.to_dict()
     assert set(d) >= {"kind", "x", "y", "apex_height", "radius", "ratio", "volume", "steps", "model"}
-    assert d["kind"] == "collapse" and d["steps"] == sim.material.collapse_steps
+    assert d["kind"] == "collapse" and d["steps"] == sim.scene.collapse_options["steps"]
     assert abs(d["x"]) < 1e-9 and abs(d["y"]) < 1e-9
     assert d["apex_height"] == pytest.approx(sim.scene.initial.max())
     assert 0 < d["ratio"] < 1 and d["volume"] > 0 and d["radius"] > 0
@@ -105,7 +105,7 @@ def test_the_conventional_models_symmetry_figure_is_reported(capsys):
 def test_settle_time_follows_the_progress_knob():
     frames = []
     for steps in (2, 6, 20):
-        sim = Simulator({"resolution": 0.0065, "material": {"preset": "fried_rice", "collapse_steps": steps},
+        sim = Simulator({"resolution": 0.0065, "collapse_options": {"steps": steps},
                          "initial": {"preset": "spike", "volume": 3e-4}})
         frames.append(settle(sim))
     assert frames[0] < frames[1] < frames[2]
@@ -214,11 +214,11 @@ def test_conventional_rule_sets_the_cells_taking_part_to_their_mean():
     assert scene.container.shape == (1, 2)
     rule = LocalCollapse(scene.container)
     h = np.array([0.05, 0.0])                  # the inside cells, in scan order
-    moved, changed = rule.step(h, None, math.tan(math.radians(30.0)), passes=1)
+    moved, changed = rule.relax(h, None, math.tan(math.radians(30.0)), 1)
     assert h[0] == pytest.approx(0.025) and h[1] == pytest.approx(0.025)
     assert moved == pytest.approx(0.025) and changed.all()
     h = np.array([0.05, 0.0])
-    rule.step(h, None, 10.0, passes=1)         # rule d): below the threshold nothing moves
+    rule.relax(h, None, 10.0, 1)         # rule d): below the threshold nothing moves
     assert h.tolist() == [0.05, 0.0]
 
 
@@ -229,7 +229,7 @@ def test_conventional_rule_moves_material_away_from_the_centre_only():
     grid = np.zeros(scene.container.shape)
     grid[2, 3] = 0.05                          # right of the centre cell (2, 2)
     h = cells.gather(grid)
-    rule.step(h, None, math.tan(math.radians(30.0)), passes=3)
+    rule.relax(h, None, math.tan(math.radians(30.0)), 3)
     grid = cells.scatter(h, np.zeros(grid.shape))
     assert grid.sum() == pytest.approx(0.05)
     assert grid[2, 2] == 0.0 and grid[:, :3].sum() == 0.0 and grid[2, 4] > 0.0

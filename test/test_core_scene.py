@@ -145,16 +145,3 @@ def test_set_heights_refuses_bad_arrays_and_keeps_the_state():
         assert np.array_equal(sim.heights, before)
     with pytest.raises(ValueError):
         sim.heights[0, 0] = 1.0                 # the view is read-only
-
-
-def test_auto_resolution_picks_the_coarsest_grid_under_the_error_target():
-    from gib_ros.core.auto_resolution import pick_resolution
-    from gib_ros.core.scene import DEFAULTS
-    scene = Scene.from_dict({"resolution": "auto"})
-    choice = pick_resolution({k: v for k, v in DEFAULTS.items() if k not in ("resolution", "auto_error_target")})
-    assert scene.container.resolution == pytest.approx(choice["resolution"])
-    assert choice["error"] <= 0.05
-    coarser = [t for t in choice["tried"] if t["vertices"] < choice["vertices"]]
-    assert all(t["error"] > 0.05 for t in coarser)
-    with pytest.raises(SceneError, match=r"^resolution: 'auto' needs a preset"):
-        Scene.from_dict({"resolution": "auto", "initial": {"heights": np.zeros((3, 3))}})

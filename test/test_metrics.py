@@ -1,12 +1,12 @@
-"""Accuracy metrics (gib_ros.core.metrics): each one against a case with a known answer."""
+"""Accuracy metrics (gib_ros.eval.metrics): each one against a case with a known answer."""
 import math
 
 import numpy as np
 import pytest
 
-from gib_ros.core.metrics import (max_slope_deg, potential_energy, settle_simulator,
+from gib_ros.eval.metrics import (max_slope_deg, potential_energy, settle_simulator,
                                   shape_error, symmetry_error, volume_drift)
-from gib_ros.core.reference import Grid
+from gib_ros.eval.reference import Grid
 
 
 def test_shape_error_zero_for_same_shape_two_for_disjoint_and_scales_linearly():
@@ -107,7 +107,7 @@ def test_error_against_reference_of_the_default_scene(tmp_path):
     """The function resolution:auto calls: a finite error for the shipped default, zero-ish
     for a scene that starts as the reference's own settled state."""
     from gib_ros.core import Scene, Simulator
-    from gib_ros.core.metrics import error_against_reference, reference_settled
+    from gib_ros.eval.metrics import error_against_reference, reference_settled
     d = {"resolution": 0.026}
     err = error_against_reference(d)
     assert 0.0 <= err < 2.0

@@ -1,4 +1,4 @@
-"""The reference solver (gib_ros.core.reference): conservation, positivity, no scan-order
+"""The reference solver (gib_ros.eval.reference): conservation, positivity, no scan-order
 bias, closed walls, the settled slope and the analytic cone (issue 4, item 1)."""
 import math
 
@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from gib_ros.core.reference import (Grid, bottom_from_gravity, cone_apex_height, cone_heights,
+from gib_ros.eval.reference import (Grid, bottom_from_gravity, cone_apex_height, cone_heights,
                                     relax_step, resample, settle)
-from gib_ros.core.metrics import max_slope_deg, shape_error, symmetry_error
+from gib_ros.eval.metrics import max_slope_deg, shape_error, symmetry_error
 
 R = 0.13  # m, skillet radius
 
@@ -142,7 +142,7 @@ def test_resample_keeps_volume_and_block_averages_nested_grids():
 def _model_settled(model, name, dx):
     """A core model's settled heights for a bench scene at cell size dx: (heights, Container)."""
     from gib_ros.core import Scene, Simulator
-    from gib_ros.core.metrics import settle_simulator
+    from gib_ros.eval.metrics import settle_simulator
     from gib_ros.bench.accuracy import DT, scene_gravity, scene_initial
     sim = Simulator(Scene.from_dict({"resolution": dx, "collapse_model": model,
                                      "initial": scene_initial(name)}))

@@ -297,7 +297,8 @@ def test_keepalive_republishes_an_unchanged_field(ros_context, executor, spin_un
 def test_resolution_auto_picks_the_cores_choice(ros_context):
     node = make_simulator_node({'resolution_auto': True}, context=ros_context)
     try:
-        expected = Scene.from_dict({'resolution': 'auto'}).container.resolution
+        from gib_ros.eval.auto_resolution import resolve
+        expected = resolve({'resolution': 'auto'})['resolution']
         assert node.simulator.container.resolution == pytest.approx(expected)
         assert node.simulator.container.resolution != pytest.approx(0.013)
     finally:

@@ -6,9 +6,10 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from gib_ros.core import Scene, Simulator
-from gib_ros.core.metrics import potential_energy
-from gib_ros.core.reference import relax_step
-from gib_ros.bench.stability import classify, stability_table, LABELS
+from gib_ros.eval.metrics import potential_energy
+from gib_ros.eval.reference import relax_step
+from gib_ros.bench.stability import stability_table
+from gib_ros.eval.stability import LABELS, classify
 
 COARSE = 0.026  # m: about 80 cells on the default skillet, keeps the property tests fast
 
@@ -110,7 +111,7 @@ def test_classify_labels_a_broken_simulator():
 def test_reference_energy_never_rises_on_a_tilted_bottom_either(heights, tilt, friction):
     """On h + b the energy rho g ((h + b)^2 - b^2) / 2 falls too (the same bound applies to
     the potential z = h + b), with and without sliding over the bottom."""
-    from gib_ros.core.reference import Grid, bottom_from_gravity
+    from gib_ros.eval.reference import Grid, bottom_from_gravity
     mask = np.ones(heights.shape, dtype=bool)
     g = Grid(mask, 0.01, (0.0, 0.0))
     b = bottom_from_gravity(g, (np.sin(tilt), 0.5 * np.sin(tilt), -np.cos(tilt)))

@@ -1,5 +1,5 @@
 """Speed against accuracy (issue 4, item 3): each model over resolutions and progress
-settings, on three scenes, against the reference (gib_ros.core.reference) at a fine grid.
+settings, on three scenes, against the reference (gib_ros.eval.reference) at a fine grid.
 
 Run: ``python -m gib_ros.bench.accuracy [--quick] [--chart docs/speed_vs_accuracy.png]``
 (prints one line per row). ``gib_bench --chart`` calls :func:`run_accuracy` and
@@ -35,8 +35,10 @@ import time
 import numpy as np
 
 from ..core import Scene, Simulator
-from ..core.metrics import max_slope_deg, settle_simulator, shape_error, symmetry_error
-from ..core.reference import Grid, bottom_from_gravity, cell_centres, cone_heights, settle
+from ..core.collapse_models import COLLAPSE_MODELS
+from ..eval.metrics import max_slope_deg, settle_simulator, shape_error, symmetry_error
+from ..eval.stability import tilt_gravity
+from ..eval.reference import Grid, bottom_from_gravity, cell_centres, cone_heights, settle
 
 TABLE_I_VERTICES = (317, 529, 901, 1343)   # paper Table I
 FINER_VERTICES = (2100,)
@@ -44,18 +46,12 @@ TILT_DEG = 25.0                            # > fried rice friction 18 deg, < rep
 RAMP_S = 1.0
 DT = 1.0 / 60.0
 TILT_STEPS_DEG = (20.0, 25.0, 10.0, 0.0)
-TS_STEPS = (1, 3, 10, 30)                  # material collapse_steps (§III.B progress knob)
-LOCAL_PASSES = (1, 4, 16)                  # material local_passes (§II.C passes per frame)
+TS_STEPS = (1, 3, 10, 30)                  # ts option steps (§III.B progress knob)
+LOCAL_PASSES = (1, 4, 16)                  # local option passes (§II.C passes per frame)
 SCENES = ("spike", "tilt_held", "tilt_back")
 VOLUME = 5e-4                              # m^3
 REF_TOL = 1e-6                             # reference stop: iteration moves < 1e-6 of volume
 REF_FACTOR = 1.5                           # reference cell = finest model cell / REF_FACTOR
-
-
-def tilt_gravity(deg):
-    """Unit gravity in the container frame for a tilt of deg about the y axis (downhill +x)."""
-    a = math.radians(deg)
-    return (math.sin(a), 0.0, -math.cos(a))
 
 
 def scene_initial(name):
@@ -135,10 +131,10 @@ def truth(name, resolution):
 
 def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
     """Run one model on one scene at one resolution against ref = (heights, Grid)."""
-    mat = ({"preset": "fried_rice", "collapse_steps": setting} if model == "ts"
-           else {"preset": "fried_rice", "local_passes": setting})
+    knob = COLLAPSE_MODELS[model].progress_option
     sim = Simulator(Scene.from_dict({"resolution": resolution, "collapse_model": model,
-                                     "material": mat, "initial": scene_initial(name)}))
+                                     "collapse_options": {knob: setting},
+                                     "initial": scene_initial(name)}))
     schedule, g = scene_gravity(name)
     run = settle_simulator(sim, gravity=g, dt=DT, max_frames=max_frames,
                            max_seconds=max_seconds, schedule=schedule)
@@ -156,7 +152,7 @@ def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
 def run_accuracy(quick: bool = False, log=None) -> list[dict]:
     """All rows of the speed-against-accuracy benchmark (module docstring).
 
-    quick=True: ts (collapse_steps 1, 10) and local (local_passes 4) at 317 and 529
+    quick=True: ts (steps 1, 10) and local (passes 4) at 317 and 529
     vertices, the spike and tilt_held scenes (seconds). Full: TS_STEPS and LOCAL_PASSES at
     the Table I sizes and FINER_VERTICES, all three scenes, the relaxation also at the
     three smallest Table I grids (minutes). The truth (function truth) is computed at the
@@ -164,7 +160,7 @@ def run_accuracy(quick: bool = False, log=None) -> list[dict]:
     progress lines (e.g. print), or None.
     Each row: {"model", "vertices", "setting", "scene", "error", "max_slope_deg",
     "settle_frames", "settle_s", "steps_per_s"} plus "settled", "spilled" (m^3) and
-    "resolution" (m). "setting" is collapse_steps (ts), local_passes (local) or the
+    "resolution" (m). "setting" is the model's progress option (ts steps, local passes) or the
     reference's cell size in mm (reference rows).
     """
     say = log or (lambda *_: None)
@@ -259,8 +255,8 @@ MARKERS = {"ts": ("o", "tab:blue", "TS collapse (§III)"),
 
 def write_chart(rows, path="docs/speed_vs_accuracy.png"):
     """Cost (wall time to settle, s, log scale) against settled-shape error (L1 / volume),
-    one panel per scene, one marker per method (labels give the setting: collapse_steps,
-    local_passes, or the reference's cell size in mm), the Pareto front of each panel
+    one panel per scene, one marker per method (labels give the setting: ts steps,
+    local passes, or the reference's cell size in mm), the Pareto front of each panel
     drawn as a dashed staircase. Rows that did not settle are drawn hollow. Writes a PNG."""
     import matplotlib
     matplotlib.use("Agg")

@@ -28,9 +28,10 @@ import time
 import numpy as np
 
 from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
+from gib_ros.core.collapse_models import COLLAPSE_MODELS
 
 TABLE1 = [(317, 1015), (529, 620), (901, 393), (1343, 203)]
-MODELS = ("ts", "local")
+MODELS = tuple(COLLAPSE_MODELS)
 RESTART_FRAMES = 600
 TURN_FRAMES = 100
 DT = 1.0 / 60.0

@@ -1,39 +1,22 @@
-"""Where the methods fail (issue 4, item 4): a sweep per model that labels each run.
+"""Where the methods fail: a sweep per model that labels each run.
 
 Run: ``python -m gib_ros.bench.stability [--quick] [--map docs/stability_map.png]``.
 
 The sweep varies one factor at a time around the shipped default scene (Scene.from_dict({}),
 with collapse_model set per model): resolution (vertices), the progress knob (ts:
-collapse_steps, §III.B) or passes per frame (local: local_passes, §II.C), the tilt size and
+option steps, §III.B) or passes per frame (local: option passes, §II.C), the tilt size and
 its rate (a tilt about y that ramps up, is held, ramps back down and ends level; the rate
 and dt rows use a 25 deg tilt), the initial pile's flank angle (steepness), and the time
 step dt; the tilt sizes again at 901 and 2100 vertices (two factors together). The shipped
-defaults themselves are one more run ("default", level). Each run is labelled (first that applies):
-
-* ``non-finite`` : a height became NaN/inf or negative (below -1e-12 m) in some frame;
-* ``volume drift``: |volume + spilled - initial| / initial > VOLUME_TOL at some frame;
-* ``oscillation`` : on a level container (this and the previous frame level) the potential
-  energy (metrics.potential_energy) rose by more than PE_TOL of its value between frames;
-* ``no settling`` : res.moved still True within the frame budget (k = 3 quiet frames needed);
-* ``too steep``   : settled, but the steepest slope (metrics.max_slope_deg, 8 neighbours,
-  against true horizontal) exceeds the angle of repose by more than SLOPE_TOL_DEG;
-* ``stable``      : none of these.
+defaults themselves are one more run ("default", level). Each run is labelled by
+:func:`gib_ros.eval.stability.classify` (the labels are listed there).
 """
 from __future__ import annotations
 
-import time
-
-import numpy as np
-
 from ..core import Scene, Simulator
-from ..core.metrics import max_slope_deg, potential_energy, volume_drift
-from .accuracy import bench_cli, resolution_for_vertices, save_figure, tilt_gravity
-
-LABELS = ("stable", "non-finite", "volume drift", "oscillation", "no settling", "too steep")
-VOLUME_TOL = 1e-9          # relative
-PE_TOL = 1e-9              # relative rise of the potential energy between two level frames
-SLOPE_TOL_DEG = 5.0        # the avalanche angle is "some degrees" above the stop angle (notes)
-K_QUIET = 3
+from ..core.collapse_models import COLLAPSE_MODELS
+from ..eval.stability import classify
+from .accuracy import bench_cli, resolution_for_vertices, save_figure
 
 #: The factors swept one at a time (values; None = the shipped default).
 FACTORS = {
@@ -56,62 +39,10 @@ def scene_dict(model, run):
     if run.get("vertices") is not None:
         d["resolution"] = resolution_for_vertices(run["vertices"])[0]
     if run.get("knob") is not None:
-        key = "collapse_steps" if model == "ts" else "local_passes"
-        d["material"] = {"preset": "fried_rice", key: int(run["knob"])}
+        d["collapse_options"] = {COLLAPSE_MODELS[model].progress_option: int(run["knob"])}
     if run.get("pile_deg") is not None:
         d["initial"] = {"preset": "pile", "volume": 5e-4, "angle_deg": float(run["pile_deg"])}
     return d
-
-
-def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, max_frames=1500, hold_s=0.5):
-    """Run sim through a tilt of tilt_deg (deg) about y that ramps up over ramp_s (s), is
-    held for hold_s (s) and ramps back to level over ramp_s, then stays level until it
-    settles or max_frames frames have run in all. Returns a row dict with "label" (module
-    docstring), "flags" (every failure seen), "frames", "settled", "max_slope_deg",
-    "volume_drift", "pe_rise" (largest relative rise on level frames), "seconds"."""
-    c, m = sim.container, sim.material
-    n_ramp = max(1, int(round(ramp_s / dt))) if tilt_deg else 0
-    n_hold = int(round(hold_s / dt)) if tilt_deg else 0
-    angles = ([tilt_deg * (i + 1) / n_ramp for i in range(n_ramp)] + [tilt_deg] * n_hold +
-              [tilt_deg * (n_ramp - 1 - i) / n_ramp for i in range(n_ramp)])
-    flags = set()
-    worst_drift, pe_rise, quiet, frames = 0.0, 0.0, 0, 0
-    prev_pe = potential_energy(sim.heights, c.resolution, m.bulk_density)
-    prev_level = True
-    t0 = time.perf_counter()
-    while frames < max_frames:
-        a = angles[frames] if frames < len(angles) else 0.0
-        res = sim.step(gravity=tilt_gravity(a), dt=dt)
-        frames += 1
-        h = sim.heights
-        if not np.all(np.isfinite(h)) or float(h.min()) < -1e-12:
-            flags.add("non-finite")
-            break
-        drift = abs(volume_drift(sim.volume, sim.initial_volume, sim.spilled))
-        worst_drift = max(worst_drift, drift)
-        if drift > VOLUME_TOL:
-            flags.add("volume drift")
-        level = a == 0.0
-        pe = potential_energy(h, c.resolution, m.bulk_density)
-        if level and prev_level and pe > prev_pe * (1.0 + PE_TOL) + 1e-300:
-            pe_rise = max(pe_rise, (pe - prev_pe) / max(prev_pe, 1e-300))
-            flags.add("oscillation")
-        prev_pe, prev_level = pe, level
-        if frames >= len(angles):
-            quiet = 0 if res.moved else quiet + 1
-            if quiet >= K_QUIET:
-                break
-    settled = quiet >= K_QUIET
-    slope = max_slope_deg(sim.heights, c.mask, c.resolution) if "non-finite" not in flags \
-        else float("nan")
-    if not settled and "non-finite" not in flags:
-        flags.add("no settling")
-    if settled and slope > m.angle_of_repose_deg + SLOPE_TOL_DEG + 1e-9:   # not round-off
-        flags.add("too steep")
-    label = next((lab for lab in LABELS[1:] if lab in flags), "stable")
-    return {"label": label, "flags": sorted(flags), "frames": frames, "settled": settled,
-            "max_slope_deg": slope, "volume_drift": worst_drift, "pe_rise": pe_rise,
-            "seconds": time.perf_counter() - t0}
 
 
 def sweep_runs(model, quick=False):
@@ -163,8 +94,9 @@ def factor_label(model, factor):
     """Display name of a swept factor (units, and the knob's name for the model)."""
     if factor.startswith("tilt_deg@"):
         return f"tilt (deg), {factor.split('@')[1]} vertices"
-    return {"knob": "collapse_steps" if model == "ts" else "local_passes",
-            "tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
+    if factor == "knob":
+        return COLLAPSE_MODELS[model].progress_option
+    return {"tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
             "pile_deg": "pile flank (deg)", "dt": "dt (s), tilt 25"}.get(factor, factor)
 
 

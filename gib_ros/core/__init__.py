@@ -1,26 +1,37 @@
-"""The ROS-free GIB simulator core (numpy only; never imports rclpy).
+"""The ROS-free GIB simulator core (numpy only; never imports rclpy, nor gib_ros.eval,
+gib_ros.bench or gib_ros.ros).
 
-Where each part of the paper lives:
+The fixed model is a :class:`Scene`; the changing state a :class:`SimState`; one frame is
+:func:`step` (orient -> slide -> collapse -> pour -> settle); :class:`Simulator` is the
+facade over the two. Where each part of the paper lives:
 
 * §II.A container and grid, eq. 1: :mod:`gib_ros.core.container`
-* §II.B manipulation TS under tilt: :mod:`gib_ros.core.manipulation_ts`
-  (orientation and the tilted bottom: :mod:`gib_ros.core.gravity`)
+* §II.B orientation and the tilted bottom: :mod:`gib_ros.core.gravity`; the manipulation
+  TS (slide) and pouring over the rim: :mod:`gib_ros.core.manipulation_ts`
 * §II.C conventional collapse: :mod:`gib_ros.core.local_collapse`
-* §III proposed collapse (eqs. 2-5, Gaussian TS): :mod:`gib_ros.core.ts_collapse`
-* materials and presets: :mod:`gib_ros.core.material`; scenes: :mod:`gib_ros.core.scene`
-* the facade: :mod:`gib_ros.core.simulator`
+* §III proposed collapse (eqs. 2-5; the TS turns an area into the equal-volume cone at the
+  angle of repose, or the paper's Gaussians as an option): :mod:`gib_ros.core.ts_collapse`
+* the collapse-model interface and registry: :mod:`gib_ros.core.collapse`,
+  :mod:`gib_ros.core.collapse_models`
+* materials: :mod:`gib_ros.core.material`; scenes: :mod:`gib_ros.core.scene`; the state:
+  :mod:`gib_ros.core.state`; the frame: :mod:`gib_ros.core.step`; the facade:
+  :mod:`gib_ros.core.simulator`
 """
+from .collapse_models import COLLAPSE_MODELS
 from .container import Container, regular_polygon
 from .errors import SceneError
-from .events import CollapseEvent, StepResult
+from .events import CollapseEvent, SpillEvent, StepResult
 from .gravity import (gravity_from_quaternion, quaternion_from_tilt, tilt_angle_deg,
                       tilt_from_gravity, unit_gravity)
 from .material import Material, load_material_presets, material_from
 from .scene import Scene, validate_heights
 from .simulator import Simulator
+from .state import SimState, carry_state
+from .step import step
 
 __all__ = [
-    "CollapseEvent", "Container", "Material", "Scene", "SceneError", "Simulator", "StepResult",
-    "gravity_from_quaternion", "load_material_presets", "material_from", "quaternion_from_tilt",
-    "regular_polygon", "tilt_angle_deg", "tilt_from_gravity", "unit_gravity", "validate_heights",
+    "COLLAPSE_MODELS", "CollapseEvent", "Container", "Material", "Scene", "SceneError",
+    "SimState", "Simulator", "SpillEvent", "StepResult", "carry_state", "gravity_from_quaternion",
+    "load_material_presets", "material_from", "quaternion_from_tilt", "regular_polygon", "step",
+    "tilt_angle_deg", "tilt_from_gravity", "unit_gravity", "validate_heights",
 ]

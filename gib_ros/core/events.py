@@ -1,4 +1,4 @@
-"""What a step reports: collapse events (§III.E) and the step result."""
+"""What a step reports: collapse events (§III.E), spill events and the step result."""
 from __future__ import annotations
 
 import math
@@ -35,11 +35,33 @@ class CollapseEvent:
         return d
 
 
+@dataclass(frozen=True)
+class SpillEvent:
+    """A frame that poured GIB over the rim.
+
+    volume: m^3 spilled in this frame; total_spilled: m^3 spilled since the start (or the
+    last reset); model: the collapse model of the scene. It has no position: x, y,
+    apex_height, radius and ratio are None in its dict, and steps is 1 (the one frame).
+    """
+
+    volume: float
+    total_spilled: float
+    model: str
+    kind: str = "spill"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with the same keys as a CollapseEvent's, plus total_spilled."""
+        return {"x": None, "y": None, "apex_height": None, "radius": None, "ratio": None,
+                "volume": float(self.volume), "steps": 1, "model": self.model,
+                "kind": self.kind, "total_spilled": float(self.total_spilled)}
+
+
 @dataclass
 class StepResult:
     """What one :meth:`Simulator.step` did.
 
-    events: collapses started in this step; spilled_volume: m^3 poured over the rim in
+    events: collapses started in this step (CollapseEvent) and, when the step poured
+    material over the rim, one SpillEvent; spilled_volume: m^3 poured over the rim in
     this step; moved: whether any height changed; volume: m^3 left in the container;
     idle: the step found nothing to do and skipped the work; slid_volume and
     collapsed_volume: m^3 the manipulation TS (§II.B) and the collapse model moved.

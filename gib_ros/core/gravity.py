@@ -13,6 +13,7 @@ bare bottom, tan(tilt); a small-slope reading for the GIB's own surface).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,6 +65,46 @@ def quaternion_from_tilt(roll_deg: float, pitch_deg: float) -> tuple:
     r, p = math.radians(roll_deg) / 2.0, math.radians(pitch_deg) / 2.0
     cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
     return (sr * cp, cr * sp, -sr * sp, cr * cp)
+
+
+@dataclass(frozen=True, eq=False)
+class Orientation:
+    """The container's orientation as the physics uses it (fixed while gravity is).
+
+    ``gravity``: unit gravity in the container frame; ``up`` = -gravity; ``b``: bottom
+    elevation of the inside cells (m, cell vector, read-only) or None when level or tipped;
+    ``b_slope``: |grad b| = tan(tilt); ``tipped``: on its side or upside down (past
+    TIPPED_OVER_DEG), when everything pours out.
+    """
+
+    gravity: np.ndarray
+    up: np.ndarray
+    b: np.ndarray | None
+    b_slope: float
+    tipped: bool
+
+    def differs_from(self, g) -> bool:
+        """Whether unit gravity ``g`` differs from this one (by more than 1e-12 a component)."""
+        return bool(abs(g[0] - self.gravity[0]) > 1e-12 or abs(g[1] - self.gravity[1]) > 1e-12
+                    or abs(g[2] - self.gravity[2]) > 1e-12)
+
+
+def orient(g, cells, centre) -> Orientation:
+    """The orient stage (§II.B): unit gravity ``g`` (container frame) -> the tilted bottom
+    b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`, ``centre``: the
+    container's centre, m)."""
+    up = -g
+    b = bottom_elevation(g, cells.x, cells.y, centre, vectors=True, unit=True)
+    tipped = b is None
+    b_slope = 0.0
+    if b is not None:
+        sin_a = math.hypot(up[0], up[1])
+        if sin_a < 1e-12:
+            b = None                      # level: phi = h, skip the additions
+        else:
+            b_slope = sin_a / up[2]
+            b.setflags(write=False)
+    return Orientation(gravity=g, up=up, b=b, b_slope=b_slope, tipped=tipped)
 
 
 def tilt_from_gravity(g) -> tuple:

@@ -26,15 +26,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from .collapse import CollapseOutput, NoState, Option
+from .events import CollapseEvent
+
 
 class LocalCollapse:
     """The §II.C rule bound to one container (its scan order and neighbour table).
 
     Works on cell vectors (the container's inside cells, row-major: the scan order)."""
 
-    model = "local"
+    name = "local"
+    OPTIONS = (
+        Option("passes", 4, "Sequential passes per frame (§II.C); a pass that changes nothing "
+               "ends the frame early.", lo=1, hi=100_000, integer=True),
+    )
+    progress_option = "passes"
 
-    def __init__(self, container):
+    def __init__(self, container, material=None, options=None):
+        self.passes = int(dict(options or {}).get("passes", 4))
         self.container = container
         cells = container.cells
         cx, cy = container.centre
@@ -52,13 +61,30 @@ class LocalCollapse:
         s2 = np.where(s2 == own, -1, s2)
         self._table = list(zip(own.tolist(), s1.tolist(), s2.tolist()))
 
-    #: The rule keeps nothing between frames (same interface as the §III model).
-    busy = False
+    @staticmethod
+    def new_state() -> NoState:
+        """The rule keeps nothing between frames."""
+        return NoState()
 
-    def reset(self):
-        """Nothing to forget: the rule keeps no state between frames."""
+    def step(self, h: np.ndarray, frame, state=None) -> CollapseOutput:
+        """One frame on the cell vector ``h`` (m) in place: ``passes`` sequential passes;
+        the cells it changed are reported as one event."""
+        moved, changed = self.relax(h, frame.b, frame.tan_repose, self.passes)
+        if moved == 0.0:
+            return CollapseOutput()
+        moved *= frame.cell_area
+        return CollapseOutput(moved=moved, events=[self._event(h, changed, moved)])
 
-    def step(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
+    def _event(self, h, changed, volume) -> CollapseEvent:
+        """The cells one frame changed, as one event (centre, highest cell, extent)."""
+        cells = self.container.cells
+        xs, ys = cells.x[changed], cells.y[changed]
+        x, y = float(xs.mean()), float(ys.mean())
+        return CollapseEvent(x=x, y=y, apex_height=float(h[changed].max()),
+                             radius=float(np.hypot(xs - x, ys - y).max()), ratio=None,
+                             volume=volume, steps=self.passes, model=self.name)
+
+    def relax(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
         """Run ``passes`` sequential passes on the cell vector ``h`` in place.
 
         Returns (moved height m summed over cells, bool cell vector of the changed cells or None)."""

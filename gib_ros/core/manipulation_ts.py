@@ -52,6 +52,24 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
     return max(0.0, v + a * dt)
 
 
+def slide_stage(scene, state, dt: float) -> float:
+    """The slide stage of a frame (§II.B): update the sliding speed of ``state`` under its
+    tilt and move the GIB by it; returns the volume moved (m^3). Level: at rest."""
+    o = state.orientation
+    if o.b is None:
+        state.slide_speed = 0.0
+        return 0.0
+    m, c = scene.material, scene.container
+    state.slide_speed = slide_speed(state.slide_speed, o.up, m.tan_friction, dt)
+    if state.slide_speed <= 0.0:
+        return 0.0
+    slid = slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up, m.tan_friction,
+                 dt, m.tan_repose) * c.cell_area
+    if slid == 0.0:
+        state.slide_speed = 0.0                  # jammed against the wall: at rest
+    return slid
+
+
 def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarray,
           tan_friction: float, dt: float, tan_repose: float = math.inf) -> float:
     """Apply one frame of the manipulation TS to the cell vector ``h`` (m) in place.
@@ -125,3 +143,12 @@ def pour_over_rim(h: np.ndarray, cells, wall_height: float) -> float:
     excess = over[spill]
     h[idx] -= excess
     return float(excess.sum())
+
+
+def pour_stage(scene, state) -> float:
+    """The pour stage of a frame: material above the wall at the rim leaves the container
+    and is added to ``state.spilled``; returns this frame's spilled volume (m^3)."""
+    c = scene.container
+    spilled = pour_over_rim(state.h, c.cells, c.wall_height) * c.cell_area
+    state.spilled += spilled
+    return spilled

@@ -9,18 +9,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from .collapse import resolve_options
+from .collapse_models import COLLAPSE_MODELS, DEFAULT_COLLAPSE_MODEL
 from .container import Container, regular_polygon
 from .errors import SceneError
 from .material import Material, material_from
-
-COLLAPSE_MODELS = ("ts", "local")
-#: After-collapse surface of the proposed model: our equal-volume cone (default) or the
-#: paper's literal difference of two Gaussians (see gib_ros.core.ts_collapse).
-TS_SURFACES = ("cone", "gaussian")
 
 #: The default scene: a 26 cm skillet with 5 cm walls and a 0.3 l heap of fried rice (about 180 g). At 13 mm
 #: cells it has about the paper's 317 vertices (Table I), which the authors found natural.
@@ -29,10 +27,9 @@ DEFAULTS = {
     "wall_height": 0.05,
     "resolution": 0.013,
     "material": "fried_rice",
-    "collapse_model": "ts",
-    "ts_surface": "cone",
+    "collapse_model": DEFAULT_COLLAPSE_MODEL,
+    "collapse_options": {},
     "initial": {"preset": "pile", "volume": 3.0e-4},
-    "auto_error_target": 0.05,
 }
 
 INITIAL_PRESETS = ("pile", "column", "flat", "spike", "none")
@@ -154,13 +151,25 @@ def validate_heights(container: Container, heights, name: str = "heights") -> np
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A validated scene. Build with :meth:`Scene.from_dict`; ``spec`` keeps the plain data."""
+    """A validated scene. Build with :meth:`Scene.from_dict`; ``spec`` keeps the plain data.
+
+    ``collapse_model`` names the collapse model (a key of COLLAPSE_MODELS) and
+    ``collapse_options`` holds all of its options (defaults filled in); :attr:`collapse`
+    is that model bound to this scene's container.
+    """
 
     spec: dict
     container: Container
     material: Material
     collapse_model: str
     initial: np.ndarray = field(repr=False)
+    collapse_options: dict = field(default_factory=dict)
+
+    @cached_property
+    def collapse(self):
+        """The collapse model bound to this scene (built once, on first use)."""
+        return COLLAPSE_MODELS[self.collapse_model](self.container, self.material,
+                                                    self.collapse_options)
 
     @classmethod
     def from_dict(cls, data: dict | None = None) -> "Scene":
@@ -170,28 +179,18 @@ class Scene:
             raise SceneError("scene", f"unknown field(s) {sorted(unknown)}; known: {sorted(DEFAULTS)}")
         spec = {**DEFAULTS, **data}
         if spec["resolution"] == "auto":
-            spec["resolution"] = cls.auto_resolution(spec)["resolution"]
+            raise SceneError("resolution", "'auto' is resolved before the scene is built: "
+                                           "gib_ros.eval.auto_resolution.resolve(spec)")
         container = build_container(spec["container"], spec["wall_height"], spec["resolution"])
         material = material_from(spec["material"])
         model = spec["collapse_model"]
         if model not in COLLAPSE_MODELS:
             raise SceneError("collapse_model", f"must be one of {', '.join(COLLAPSE_MODELS)}, got {model!r}")
-        if spec["ts_surface"] not in TS_SURFACES:
-            raise SceneError("ts_surface", f"must be one of {', '.join(TS_SURFACES)}, got {spec['ts_surface']!r}")
+        options = resolve_options(COLLAPSE_MODELS[model], material, spec["collapse_options"])
         heights = initial_heights(container, spec["initial"], material)
         heights.setflags(write=False)
-        return cls(spec=spec, container=container, material=material, collapse_model=model, initial=heights)
-
-    @staticmethod
-    def auto_resolution(spec: dict) -> dict:
-        """Resolve ``resolution: auto`` (see :mod:`gib_ros.core.auto_resolution`)."""
-        from .auto_resolution import pick_resolution
-        initial = spec.get("initial")
-        if isinstance(initial, (str, Path, np.ndarray)) or (isinstance(initial, dict) and "heights" in initial):
-            raise SceneError("resolution", "'auto' needs a preset initial scene: a heights array "
-                                           "belongs to one grid")
-        target = _number("auto_error_target", spec.get("auto_error_target", 0.05))
-        return pick_resolution({k: v for k, v in spec.items() if k != "auto_error_target"}, target)
+        return cls(spec=spec, container=container, material=material, collapse_model=model,
+                   initial=heights, collapse_options=options)
 
     def to_dict(self) -> dict:
         """The plain data this scene was built from (with defaults filled in)."""

@@ -45,7 +45,7 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
 
    Either surface is sampled on the cells inside the container, so walls stay closed.
 5. **Progress** (§III.B, Figs. 19, 20): the TS is applied in ``steps`` equal parts over as
-   many frames (the material's ``collapse_steps``): the knob that makes a collapse fast or
+   many frames (the model's ``steps`` option, from the material's viscosity): the knob that makes a collapse fast or
    slow. While a collapse runs, no other collapse whose area may overlap it starts (the
    area is bounded by a disc of radius h_P / (tan theta - tan tilt) around P).
 
@@ -66,10 +66,11 @@ cone is under-filled and every R is 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .collapse import CollapseOutput, Option
 from .events import CollapseEvent
 
 #: Longest 8-neighbour grid path over the straight distance (at 22.5 degrees).
@@ -98,15 +99,52 @@ MAX_REDUCED_PER_FRAME = 48
 MAX_SURFACES_PER_FRAME = 2
 
 
-@dataclass
+#: Frames per collapse of a material of relative viscosity 1 (§III.B reading: the paper says
+#: the material, density and viscosity, sets the number of steps; we read that as
+#: ``steps = round(STEPS_PER_VISCOSITY * viscosity)`` with a relative viscosity, 1 = a dry
+#: free-flowing grain).
+STEPS_PER_VISCOSITY = 4.0
+
+
+def steps_for(material) -> int:
+    """The default ``steps`` of a material: round(STEPS_PER_VISCOSITY * viscosity), >= 1."""
+    return max(1, int(round(STEPS_PER_VISCOSITY * material.viscosity)))
+
+
+@dataclass(frozen=True)
 class _ActiveCollapse:
-    delta: np.ndarray       # m per cell, the whole TS (cell vector)
+    per_frame: np.ndarray   # m per cell, the part of the TS one frame applies (cell vector)
     remaining: int          # frames still to apply
-    steps: int
     area: np.ndarray        # bool cell vector, the collapse area
 
-    def __post_init__(self):
-        self.per_frame = self.delta / self.steps
+
+class TSState:
+    """The collapses in progress (the §III model's share of the simulation state)."""
+
+    def __init__(self, active=()):
+        self.active = list(active)
+
+    @property
+    def busy(self) -> bool:
+        """Whether a collapse is still being applied."""
+        return bool(self.active)
+
+    def reset(self):
+        """Forget the collapses in progress."""
+        self.active.clear()
+
+    def copy(self) -> "TSState":
+        """An independent copy (the TS arrays are never written in place, so they are shared)."""
+        return TSState(self.active)
+
+    def busy_area(self):
+        """Bool cell vector of the cells the collapses in progress own, or None."""
+        if not self.active:
+            return None
+        area = self.active[0].area.copy()
+        for c in self.active[1:]:
+            area |= c.area
+        return area
 
 
 def apply_surface(h: np.ndarray, delta: np.ndarray) -> float:
@@ -127,34 +165,41 @@ def apply_surface(h: np.ndarray, delta: np.ndarray) -> float:
 
 
 class TSCollapse:
-    """The §III model bound to one container; keeps the collapses in progress.
+    """The §III model bound to one container.
 
     Works on cell vectors (the container's inside cells, see
-    :class:`gib_ros.core.container.CellVectors`): ``h`` and ``b`` are 1-D arrays.
+    :class:`gib_ros.core.container.CellVectors`): ``h`` and ``b`` are 1-D arrays. The
+    collapses in progress live in a :class:`TSState` (the simulation state), not here.
     """
 
-    model = "ts"
+    name = "ts"
+    OPTIONS = (
+        Option("steps", steps_for, "Frames one collapse takes (§III.B progress knob); default "
+               "round(4 * material viscosity).", lo=1, hi=100_000, integer=True),
+        Option("surface", "cone", "After-collapse surface: 'cone' (the equal-volume cone at "
+               "the angle of repose) or 'gaussian' (the paper's two Gaussians).",
+               choices=SURFACE_SHAPES),
+        Option("ratio_tolerance", 0.01, "An area collapses when R < 1 - ratio_tolerance "
+               "(§III.E).", lo=0.0, hi=0.5),
+    )
+    progress_option = "steps"
 
-    def __init__(self, container, ratio_tolerance: float = 0.01, surface_shape: str = "cone"):
-        if surface_shape not in SURFACE_SHAPES:
-            raise ValueError(f"surface_shape must be one of {SURFACE_SHAPES}, got {surface_shape!r}")
+    def __init__(self, container, material=None, options=None):
+        options = dict(options or {})
         self.container = container
         self.cells = container.cells
-        self.ratio_tolerance = float(ratio_tolerance)
-        self.surface_shape = surface_shape
-        self.active: list[_ActiveCollapse] = []
+        self.steps = int(options.get("steps", 1 if material is None else steps_for(material)))
+        self.surface_shape = options.get("surface", "cone")
+        if self.surface_shape not in SURFACE_SHAPES:
+            raise ValueError(f"surface must be one of {SURFACE_SHAPES}, got {self.surface_shape!r}")
+        self.ratio_tolerance = float(options.get("ratio_tolerance", 0.01))
         self._inv_dist = (1.0 / self.cells.distance)[:, None]
         self._rim_mask = np.zeros(self.cells.n, dtype=bool)
         self._rim_mask[self.cells.rim] = True
 
-    def reset(self):
-        """Forget the collapses in progress."""
-        self.active.clear()
-
-    @property
-    def busy(self) -> bool:
-        """Whether a collapse is still being applied."""
-        return bool(self.active)
+    def new_state(self) -> TSState:
+        """No collapse in progress."""
+        return TSState()
 
     # -- §III.C ---------------------------------------------------------------------
     def candidates(self, phi: np.ndarray, h: np.ndarray, nb=None) -> np.ndarray:
@@ -344,79 +389,83 @@ class TSCollapse:
         return float(np.dot(delta, phi_after)) <= 0.0
 
     # -- one frame ---------------------------------------------------------------------
-    def step(self, h: np.ndarray, b: np.ndarray | None, b_slope: float, material) -> tuple:
-        """One frame on the cell vector ``h`` (m) in place; ``b``: bottom elevation (m) or
-        None when level, ``b_slope``: |grad b| = tan(tilt). Returns (moved m summed over
-        cells, [CollapseEvent])."""
-        tan_repose = material.tan_repose
+    def step(self, h: np.ndarray, frame, state: TSState) -> CollapseOutput:
+        """One frame on the cell vector ``h`` (m) in place (``frame``: a
+        :class:`gib_ros.core.collapse.FrameContext`; ``state``: the collapses in progress)."""
+        b, tan_repose = frame.b, frame.tan_repose
         phi = h if b is None else h + b
-        events = []
-        nb = phi[self.cells.stencil]
-        steep = self.steep_cells(phi, h, tan_repose, nb)
-        if steep.any():
-            cand = self.candidates(phi, h, nb)
-            busy = None
-            if self.active:
-                busy = self.active[0].area.copy()
-                for c in self.active[1:]:
-                    busy |= c.area
-                cand &= ~busy
-            idx = np.nonzero(cand)[0]
-            # prune only when there are more candidates than a frame judges: judging a few
-            # costs less than pruning them, and the judgement is exact
-            if idx.size > MAX_DECISIONS_PER_FRAME:
-                reach = self.area_radius(h[idx], b_slope, tan_repose)
-                keep = self._within(idx, reach + self.container.resolution, steep)
-                idx, reach = idx[keep], reach[keep]
-                if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
-                    idx = idx[~self._within(idx, reach, busy)]
-            apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
-            if apexes:
-                ratios, v_gibs, rs, cones = self.decide_many(apexes, h, b, tan_repose)
-                unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
-                # what the stable cones of this frame stand on, kept by every collapse
-                stable = cones[~unstable].max(axis=0) if (~unstable).any() else None
-                surfaces = 0
-                for k in np.nonzero(unstable)[0]:
-                    x, y, z, h_apex = apexes[k]
-                    ratio, v_gib, r, cone = float(ratios[k]), float(v_gibs[k]), rs[k], cones[k]
-                    area = cone > 0.0
-                    if busy is not None and (area & busy).any():
-                        continue                 # overlaps a collapse in progress: wait for it
-                    if surfaces >= MAX_SURFACES_PER_FRAME:
-                        break
-                    surfaces += 1
-                    if self.surface_shape == "gaussian":
-                        delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
-                    else:
-                        delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
-                        if delta is None:
-                            continue
-                    if b is None and not self.lowers_energy(h, b, delta):
-                        continue                 # it would lift material: no collapse here
-                    steps = material.collapse_steps
-                    self.active.append(_ActiveCollapse(delta, steps, steps, area))
-                    busy = area.copy() if busy is None else (busy | area)
-                    events.append(CollapseEvent(
-                        x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
-                        volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
-                        steps=steps, model=self.model))
-        if not self.active:
-            return 0.0, events
+        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, state)
+        if not state.active:
+            return CollapseOutput(events=events)
         if b is None:
             # on a level container no frame may raise the potential energy, whatever was
             # started while it was tilted: a collapse whose next part would is dropped
-            self.active = [c for c in self.active
-                           if float(np.dot(c.per_frame, 2.0 * h + c.per_frame)) <= 0.0]
-            if not self.active:
-                return 0.0, events
-        total = self.active[0].per_frame.copy()
-        for c in self.active[1:]:
+            state.active = [c for c in state.active
+                            if float(np.dot(c.per_frame, 2.0 * h + c.per_frame)) <= 0.0]
+            if not state.active:
+                return CollapseOutput(events=events)
+        total = state.active[0].per_frame.copy()
+        for c in state.active[1:]:
             total += c.per_frame
-        for c in self.active:
-            c.remaining -= 1
-        self.active = [c for c in self.active if c.remaining > 0]
-        return apply_surface(h, total), events
+        state.active = [replace(c, remaining=c.remaining - 1) for c in state.active
+                        if c.remaining > 1]
+        moved = apply_surface(h, total) * self.container.cell_area
+        return CollapseOutput(moved=moved, events=events, busy_area=state.busy_area())
+
+    def _start_collapses(self, h, phi, b, b_slope, tan_repose, state) -> list:
+        """§III.C-E in one frame: find, reduce and judge the candidates; every unstable area
+        that does not overlap a collapse in progress gets its TS (§III.B) added to
+        ``state``. Returns the events of the collapses started."""
+        nb = phi[self.cells.stencil]
+        steep = self.steep_cells(phi, h, tan_repose, nb)
+        if not steep.any():
+            return []
+        cand = self.candidates(phi, h, nb)
+        busy = state.busy_area()
+        if busy is not None:
+            cand &= ~busy
+        idx = np.nonzero(cand)[0]
+        # prune only when there are more candidates than a frame judges: judging a few
+        # costs less than pruning them, and the judgement is exact
+        if idx.size > MAX_DECISIONS_PER_FRAME:
+            reach = self.area_radius(h[idx], b_slope, tan_repose)
+            keep = self._within(idx, reach + self.container.resolution, steep)
+            idx, reach = idx[keep], reach[keep]
+            if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
+                idx = idx[~self._within(idx, reach, busy)]
+        apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
+        if not apexes:
+            return []
+        ratios, v_gibs, rs, cones = self.decide_many(apexes, h, b, tan_repose)
+        unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
+        # what the stable cones of this frame stand on, kept by every collapse
+        stable = cones[~unstable].max(axis=0) if (~unstable).any() else None
+        events = []
+        surfaces = 0
+        for k in np.nonzero(unstable)[0]:
+            x, y, z, h_apex = apexes[k]
+            ratio, v_gib, r, cone = float(ratios[k]), float(v_gibs[k]), rs[k], cones[k]
+            area = cone > 0.0
+            if busy is not None and (area & busy).any():
+                continue                 # overlaps a collapse in progress: wait for it
+            if surfaces >= MAX_SURFACES_PER_FRAME:
+                break
+            surfaces += 1
+            if self.surface_shape == "gaussian":
+                delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
+            else:
+                delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
+                if delta is None:
+                    continue
+            if b is None and not self.lowers_energy(h, b, delta):
+                continue                 # it would lift material: no collapse here
+            state.active.append(_ActiveCollapse(delta / self.steps, self.steps, area))
+            busy = area.copy() if busy is None else (busy | area)
+            events.append(CollapseEvent(
+                x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
+                volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
+                steps=self.steps, model=self.name))
+        return events
 
     def _within(self, idx, radius, cells_mask):
         """For candidates ``idx``: does ``cells_mask`` hold a cell within ``radius`` (m) of

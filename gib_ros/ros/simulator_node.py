@@ -27,6 +27,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from gib_ros.core import Scene, SceneError, Simulator, gravity_from_quaternion
+from gib_ros.eval.auto_resolution import resolve
 
 from . import convert
 from .params import (SIMULATOR_PARAMS, SPECS, ParamError, check, coerce, param_for_field,
@@ -54,7 +55,7 @@ def build_simulator(values):
     if values['initial_heights']:
         heights = load_initial_heights(values['initial_heights'])
     try:
-        return Simulator(Scene.from_dict(scene_dict(values, heights)))
+        return Simulator(Scene.from_dict(resolve(scene_dict(values, heights))))
     except SceneError as exc:
         raise ParamError(param_for_field(getattr(exc, 'field', '')),
                          getattr(exc, 'reason', str(exc))) from None
@@ -136,12 +137,8 @@ class GibSimulatorNode(Node):
             self.last_result = res
             now = self.get_clock().now()
             stamp_s = now.nanoseconds * 1e-9
-            for ev in res.events:
+            for ev in res.events:          # collapse and spill events, in the core's order
                 self._publish_event(convert.collapse_event_dict(ev, self._event_id, stamp_s))
-            if res.spilled_volume > 0:
-                self._publish_event(convert.spill_event_dict(
-                    res.spilled_volume, self._sim.spilled, self._sim.collapse_model,
-                    self._event_id, stamp_s))
             keepalive_ns = self._values['keepalive_s'] * 1e9
             due = (self._last_field_ns is None
                    or now.nanoseconds - self._last_field_ns >= keepalive_ns)

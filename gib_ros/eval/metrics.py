@@ -1,5 +1,5 @@
 """Accuracy metrics for the settled shapes of the two models (paper §II.C and §III) against the
-reference (``gib_ros.core.reference``) and against the angle-of-repose physics (issue 4).
+reference (:mod:`gib_ros.eval.reference`) and against the angle-of-repose physics.
 
 Every metric is a plain function of arrays (heights in m, cell size in m), so it works on the
 core's Simulator, on the reference and on analytic shapes alike. Degrees at the interface.
@@ -12,6 +12,8 @@ import time
 
 import numpy as np
 
+from ..core import Scene, Simulator
+from ..core.container import Container
 from .reference import Grid, resample, settle, stencil_offsets, bottom_from_gravity
 
 __all__ = ["shape_error", "max_slope_deg", "volume_drift", "symmetry_error",
@@ -171,7 +173,6 @@ def reference_settled(h, grid, angle_deg, ref_resolution=None, gravity=None,
     g = Grid.of(grid)
     dx_f = g.resolution / 2.0 if ref_resolution is None else float(ref_resolution)
     if vertices is not None:
-        from .container import Container  # the core's grid builder (no ROS)
         fine = Grid.of(Container.build(vertices, wall_height, dx_f))
     else:
         fine = _subdivided(g, dx_f)
@@ -211,7 +212,6 @@ def error_against_reference(scene, ref_resolution=None, gravity=(0.0, 0.0, -1.0)
     "max_slope_deg", "settle_frames", "settle_s", "settled", "ref_resolution",
     "ref_iterations".
     """
-    from . import Scene, Simulator
     if isinstance(scene, dict):
         sim = Simulator(Scene.from_dict(scene))
     elif isinstance(scene, Scene):

@@ -1,0 +1,94 @@
+"""The simulation state: everything that changes from frame to frame, in one object.
+
+MuJoCo keeps the fixed ``mjModel`` apart from the changing ``mjData``; here the fixed part is
+the :class:`gib_ros.core.scene.Scene` (container, material, grid, model options) and the
+changing part is a :class:`SimState`. :func:`gib_ros.core.step.step` advances a state on a
+scene. A state can be copied (snapshot, branch, restore) and several states can run on one
+scene.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .gravity import LEVEL_GRAVITY, Orientation, orient, unit_gravity
+
+
+@dataclass(eq=False)
+class SimState:
+    """The changing state of one simulation.
+
+    ``h``: heights of the container's inside cells (m, a cell vector, row-major order of
+    :class:`gib_ros.core.container.CellVectors`); ``orientation``: the current gravity and
+    the tilted bottom it gives (:class:`gib_ros.core.gravity.Orientation`); ``collapse``:
+    the collapse model's own state (collapses in progress, :mod:`gib_ros.core.collapse`);
+    ``slide_speed``: speed of the GIB over the bottom (m/s, §II.B); ``spilled``: m^3 poured
+    over the rim since the start; ``initial_volume``: m^3 at the start; ``time`` (s) and
+    ``frame``: simulated so far; ``settled``: the last frame changed nothing and nothing is
+    in progress, so frames are skipped until gravity changes or heights are written.
+    """
+
+    h: np.ndarray
+    orientation: Orientation
+    collapse: object
+    initial_volume: float
+    slide_speed: float = 0.0
+    spilled: float = 0.0
+    time: float = 0.0
+    frame: int = 0
+    settled: bool = False
+
+    @classmethod
+    def initial(cls, scene, heights=None) -> "SimState":
+        """The state at the start of ``scene``: its initial heights (or ``heights``, a
+        (rows, cols) array in m, already validated), level, nothing spilled."""
+        cells = scene.container.cells
+        grid = scene.initial if heights is None else heights
+        h = cells.gather(np.asarray(grid, dtype=float))
+        return cls(h=h, orientation=orient(unit_gravity(LEVEL_GRAVITY), cells, scene.container.centre),
+                   collapse=scene.collapse.new_state(),
+                   initial_volume=float(h.sum()) * scene.container.cell_area)
+
+    def copy(self) -> "SimState":
+        """An independent copy: stepping either one leaves the other as it was."""
+        return replace(self, h=self.h.copy(), collapse=self.collapse.copy())
+
+    def volume(self, container) -> float:
+        """GIB volume in the container (m^3), eq. 1."""
+        return float(self.h.sum()) * container.cell_area
+
+    def heights_grid(self, container, out=None) -> np.ndarray:
+        """The heights as a (rows, cols) array (m), row 0 at the smallest y, 0 outside."""
+        if out is None:
+            out = np.zeros(container.shape)
+        return container.cells.scatter(self.h, out)
+
+
+def carry_state(state: SimState, old_scene, new_scene) -> SimState:
+    """A state for ``new_scene`` after a change of scene (a parameter change of the node).
+
+    The heights are kept when the grid is the same (size, origin, mask) and the scene's
+    initial heights come from the same source (the same preset mapping, file or array);
+    then the kept volume becomes the initial volume and nothing counts as spilled. Otherwise
+    the new scene starts from its own initial heights. Gravity is kept either way.
+    """
+    a, b = old_scene.container, new_scene.container
+    same_grid = (a.nx == b.nx and a.ny == b.ny and np.allclose(a.origin, b.origin)
+                 and np.array_equal(a.mask, b.mask))
+    keep = same_grid and same_source(old_scene.spec.get("initial"), new_scene.spec.get("initial"))
+    fresh = SimState.initial(new_scene, state.heights_grid(a) if keep else None)
+    fresh.orientation = orient(state.orientation.gravity, b.cells, b.centre)
+    return fresh
+
+
+def same_source(a, b) -> bool:
+    """Whether two ``initial`` specs of a scene name the same heights (arrays by value)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
+                and a.shape == b.shape and np.array_equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_source(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same_source(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b

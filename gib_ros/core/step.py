@@ -1,0 +1,91 @@
+"""One frame of the simulation: a short list of named stages over (scene, state).
+
+:func:`step` advances a :class:`gib_ros.core.state.SimState` by one frame of ``dt`` seconds
+on a frozen :class:`gib_ros.core.scene.Scene`:
+
+1. **orient** (§II.B, :func:`gib_ros.core.gravity.orient`): gravity in the container frame
+   gives the tilted bottom b;
+2. **slide** (§II.B, :func:`gib_ros.core.manipulation_ts.slide_stage`): the manipulation TS
+   moves the GIB over the bottom once the tilt passes the friction angle;
+3. **collapse** (§II.C or §III, the scene's collapse model from
+   :data:`gib_ros.core.collapse_models.COLLAPSE_MODELS`): keeps the surface at the angle
+   of repose;
+4. **pour** (:func:`gib_ros.core.manipulation_ts.pour_stage`): what rises above the wall at
+   the rim pours out and is counted as spilled;
+5. **settle**: a frame that changed nothing, with nothing in progress, marks the state
+   settled; until gravity changes or heights are written, later frames return at once
+   (``StepResult.idle``), so a settled pile in a still container costs almost nothing.
+
+On its side or upside down (past ``TIPPED_OVER_DEG``) everything pours out at once.
+Bad input (dt, gravity, orientation) raises ValueError before anything changes.
+"""
+from __future__ import annotations
+
+import math
+
+from .collapse import FrameContext
+from .events import SpillEvent, StepResult
+from .gravity import gravity_from_quaternion, orient, unit_gravity
+from .manipulation_ts import pour_stage, slide_stage
+
+#: The default frame length (s): 60 frames a second.
+DEFAULT_DT = 1.0 / 60.0
+
+
+def frame_inputs(gravity=None, dt=DEFAULT_DT, orientation=None):
+    """(unit gravity or None, dt in s) from a step's inputs; ValueError for a bad one."""
+    if orientation is not None:
+        if gravity is not None:
+            raise ValueError("give gravity or orientation, not both")
+        gravity = gravity_from_quaternion(*orientation)
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
+    return (None if gravity is None else unit_gravity(gravity)), dt
+
+
+def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -> StepResult:
+    """Advance ``state`` by one frame of ``dt`` seconds on ``scene``, under ``gravity``
+    (container frame, any length > 0; None keeps the last) or the container's
+    ``orientation``, a quaternion (x, y, z, w) from the container to a z-up world."""
+    g, dt = frame_inputs(gravity, dt, orientation)
+    container = scene.container
+    if g is not None and state.orientation.differs_from(g):
+        state.orientation = orient(g, container.cells, container.centre)      # 1. orient
+        state.settled = False
+    state.time += dt
+    state.frame += 1
+    if state.settled:
+        return StepResult(volume=state.volume(container), idle=True)
+    if state.orientation.tipped:
+        return _tip_out(scene, state)
+    slid = slide_stage(scene, state, dt)                                         # 2. slide
+    o = state.orientation
+    collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
+        b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
+        cell_area=container.cell_area, dt=dt), state.collapse)
+    spilled = pour_stage(scene, state)                                           # 4. pour
+    moved = slid + collapse.moved
+    state.settled = (moved == 0.0 and spilled == 0.0 and not state.collapse.busy  # 5. settle
+                     and state.slide_speed == 0.0)
+    events = list(collapse.events)
+    if spilled > 0.0:
+        events.append(SpillEvent(volume=spilled, total_spilled=state.spilled,
+                                 model=scene.collapse_model))
+    return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
+                      volume=state.volume(container), slid_volume=slid,
+                      collapsed_volume=collapse.moved)
+
+
+def _tip_out(scene, state) -> StepResult:
+    """On its side or upside down: all of the GIB pours out in this frame."""
+    spilled = state.volume(scene.container)
+    state.h[...] = 0.0
+    state.spilled += spilled
+    state.settled = True
+    events = [SpillEvent(volume=spilled, total_spilled=state.spilled,
+                         model=scene.collapse_model)] if spilled > 0.0 else []
+    return StepResult(events=events, spilled_volume=spilled, moved=spilled > 0.0, volume=0.0)
