@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from .validate import gravity_vector, orientation_quaternion
+
 LEVEL_GRAVITY = (0.0, 0.0, -1.0)
 
 #: Past this tilt (deg) the container is on its side or upside down: all the GIB pours out.
@@ -23,36 +25,29 @@ TIPPED_OVER_DEG = 89.0
 
 
 def unit_gravity(g) -> np.ndarray:
-    """Unit gravity vector from any vector of finite, non-zero length (ValueError otherwise)."""
-    if len(g) == 3:                                    # the common case, without numpy calls
-        try:
-            x, y, z = float(g[0]), float(g[1]), float(g[2])
-        except (TypeError, ValueError):
-            raise ValueError(f"gravity must be 3 finite numbers, got {g!r}") from None
+    """Unit gravity vector from 3 finite numbers of non-zero length (ValueError otherwise,
+    see :func:`gib_ros.core.validate.gravity_vector`)."""
+    x, y, z = gravity_vector(g)
+    n = math.sqrt(x * x + y * y + z * z)
+    if not math.isfinite(n):                           # huge components: scale first
+        m = max(abs(x), abs(y), abs(z))
+        x, y, z = x / m, y / m, z / m
         n = math.sqrt(x * x + y * y + z * z)
-        if not math.isfinite(n):
-            raise ValueError(f"gravity must be 3 finite numbers, got {g!r}")
-        if n < 1e-9:
-            raise ValueError(f"gravity must have a non-zero length, got {g!r}")
-        return np.array((x / n, y / n, z / n))
-    v = np.asarray(g, dtype=float).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"gravity must be 3 finite numbers, got {g!r}")
-    n = float(np.linalg.norm(v))
-    if n < 1e-9:
-        raise ValueError(f"gravity must have a non-zero length, got {g!r}")
-    return v / n
+    return np.array((x / n, y / n, z / n))
 
 
-def gravity_from_quaternion(x: float, y: float, z: float, w: float) -> np.ndarray:
+def gravity_from_quaternion(*q) -> np.ndarray:
     """Unit gravity in the container frame for an orientation (container -> z-up world).
 
-    The quaternion need not be normalised; a NaN or near-zero one raises ValueError.
+    ``q``: the quaternion as four numbers x, y, z, w (or one sequence of them). It need not
+    be normalised; anything but 4 finite numbers of non-zero norm raises ValueError
+    (:func:`gib_ros.core.validate.orientation_quaternion`).
     """
-    q = np.array([x, y, z, w], dtype=float)
-    n = float(np.linalg.norm(q)) if np.all(np.isfinite(q)) else float("nan")
-    if not math.isfinite(n) or n < 1e-6:
-        raise ValueError(f"orientation quaternion must be finite and non-zero, got {(x, y, z, w)}")
+    q = np.array(orientation_quaternion(q[0] if len(q) == 1 else q), dtype=float)
+    n = float(np.linalg.norm(q))
+    if not math.isfinite(n):                           # huge components: scale first
+        q = q / np.max(np.abs(q))
+        n = float(np.linalg.norm(q))
     x, y, z, w = q / n
     # Third row of the rotation matrix R(q) is R^T e_z; gravity is minus that.
     up = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])

@@ -1,0 +1,173 @@
+"""Every input check of the core in one place (issue 7).
+
+Scene input (``Scene.from_dict``, ``Container.build``, ``Material``) is checked by
+:func:`finite_number` and :func:`vector2`, which raise :class:`SceneError` naming the field
+and saying the accepted range. Step input (``Simulator.step``, :mod:`gib_ros.core.gravity`)
+is checked by :func:`gravity_vector`, :func:`orientation_quaternion` and :func:`time_step`,
+which raise a plain ``ValueError`` (the documented error of a bad step).
+
+A number is an ``int``, a ``float`` or a numpy integer/float scalar; booleans and strings
+(``True``, ``"0.01"``) are refused, so is NaN, infinity and an integer too large for a
+float.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping
+
+import numpy as np
+
+from .errors import SceneError
+
+#: Shortest gravity vector accepted (any unit): below it the direction is noise.
+MIN_GRAVITY_NORM = 1e-9
+#: Smallest norm of an orientation quaternion accepted (it is normalised before use).
+MIN_QUATERNION_NORM = 1e-6
+
+
+def is_number(value) -> bool:
+    """True for a real int/float (numpy scalars too), False for bool, str and the rest."""
+    if type(value) is float or type(value) is int:          # the common case, quickly
+        return True
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _as_float(value):
+    """float(value) for a number, None if it is not one (or does not fit in a float)."""
+    if not is_number(value):
+        return None
+    try:
+        return float(value)
+    except (OverflowError, TypeError, ValueError):
+        return None
+
+
+def _range_text(lo, hi, lo_open, hi_open) -> str:
+    if lo is None and hi is None:
+        return "a finite number"
+    if hi is None:
+        return f"a finite number {'>' if lo_open else '>='} {lo:g}"
+    if lo is None:
+        return f"a finite number {'<' if hi_open else '<='} {hi:g}"
+    return f"a finite number in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+def finite_number(field: str, value, lo=None, hi=None, lo_open: bool = False,
+                  hi_open: bool = False, integer: bool = False):
+    """``value`` as a float (an int with ``integer``) after checking it; SceneError otherwise.
+
+    ``lo`` / ``hi``: bounds (None: unbounded), open or closed. ``integer``: a whole number
+    (``64`` or ``64.0``), returned as int. The message names ``field`` and the range.
+    """
+    kind = "a whole number" if integer else "a finite number"
+    expected = _range_text(lo, hi, lo_open, hi_open).replace("a finite number", kind)
+    v = _as_float(value)
+    if v is None:
+        if isinstance(value, (bool, np.bool_)):
+            got = f"the boolean {value!r}"
+        elif isinstance(value, str):
+            got = f"the string {value!r}"
+        elif is_number(value):
+            got = "a number too large for a float"
+        else:
+            got = f"{type(value).__name__} {_short(value)}"
+        raise SceneError(field, f"must be {expected}, got {got}")
+    bad = not math.isfinite(v) or (integer and v != math.floor(v))
+    if not bad and lo is not None:
+        bad = v <= lo if lo_open else v < lo
+    if not bad and hi is not None:
+        bad = v >= hi if hi_open else v > hi
+    if bad:
+        raise SceneError(field, f"must be {expected}, got {_short(value)}")
+    return int(v) if integer else v
+
+
+def vector2(field: str, value) -> tuple:
+    """(x, y) floats from a sequence of exactly two finite numbers (m); SceneError otherwise."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist() if value.ndim == 1 else value
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise SceneError(field, f"must be a pair [x, y] of finite numbers (m), got {_short(value)}")
+    return (finite_number(f"{field}[0]", value[0]), finite_number(f"{field}[1]", value[1]))
+
+
+def mapping(field: str, value, known=None) -> Mapping:
+    """``value`` if it is a mapping whose keys are all in ``known`` (None: any)."""
+    if not isinstance(value, Mapping):
+        raise SceneError(field, f"must be a mapping, got {type(value).__name__} {_short(value)}")
+    if known is not None:
+        unknown = [k for k in value if k not in known]
+        if unknown:
+            raise SceneError(field, f"unknown field(s) {sorted(map(repr, unknown))}; "
+                                    f"known: {sorted(known)}")
+    return value
+
+
+def choice(field: str, value, choices) -> str:
+    """``value`` if it is one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise SceneError(field, f"must be one of {', '.join(choices)}, got {_short(value)}")
+    return value
+
+
+def _short(value, limit: int = 80) -> str:
+    """repr(value), cut to ``limit`` characters (an error message never floods a log)."""
+    try:
+        text = repr(value)
+    except Exception:  # a hostile __repr__ must not replace the SceneError
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+# -- step input: plain ValueError ---------------------------------------------------------
+def _components(name: str, value, n: int, what: str) -> tuple:
+    """``n`` finite floats from a flat sequence or a numeric array of n elements."""
+    if isinstance(value, np.ndarray):
+        if value.size != n or value.dtype.kind not in "fiu":
+            raise ValueError(f"{name} must be {what}, got an array {value.dtype} {value.shape}")
+        value = value.reshape(-1).tolist()
+    elif not isinstance(value, (list, tuple)) or len(value) != n:
+        raise ValueError(f"{name} must be {what}, got {_short(value)}")
+    out = tuple(_as_float(c) for c in value)
+    if any(c is None or not math.isfinite(c) for c in out):
+        raise ValueError(f"{name} must be {what}, got {_short(value)}")
+    return out
+
+
+def gravity_vector(g) -> tuple:
+    """(x, y, z) floats of a gravity vector (container frame, any unit, any length > 0).
+
+    ValueError unless ``g`` is 3 finite numbers (a list, tuple or array) of non-zero length.
+    """
+    x, y, z = _components("gravity", g, 3, "3 finite numbers (x, y, z)")
+    if _norm((x, y, z)) < MIN_GRAVITY_NORM:
+        raise ValueError(f"gravity must have a non-zero length, got {_short(g)}")
+    return (x, y, z)
+
+
+def _norm(v) -> float:
+    """Euclidean norm of finite components, without overflow or underflow."""
+    m = max(abs(c) for c in v)
+    return 0.0 if m == 0.0 else m * math.sqrt(sum((c / m) ** 2 for c in v))
+
+
+def orientation_quaternion(q) -> tuple:
+    """(x, y, z, w) floats of an orientation quaternion, not normalised.
+
+    ValueError unless ``q`` is 4 finite numbers whose norm is at least MIN_QUATERNION_NORM.
+    """
+    x, y, z, w = _components("orientation", q, 4, "a quaternion of 4 finite numbers (x, y, z, w)")
+    if _norm((x, y, z, w)) < MIN_QUATERNION_NORM:
+        raise ValueError(f"orientation quaternion must be finite and non-zero, got {_short(q)}")
+    return (x, y, z, w)
+
+
+def time_step(dt) -> float:
+    """``dt`` (s) as a float; ValueError unless it is a finite number > 0."""
+    v = _as_float(dt)
+    if v is None:
+        raise ValueError(f"dt must be a number of seconds, got {_short(dt)}")
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"dt must be a finite number of seconds > 0, got {_short(dt)}")
+    return v
