@@ -31,7 +31,7 @@ def test_bad_resolution_is_refused_by_name(value):
 
 
 def test_bad_wall_height_is_refused_by_name():
-    with pytest.raises(SceneError, match=r"^container\.wall_height: "):
+    with pytest.raises(SceneError, match=r"^wall_height: "):
         Scene.from_dict({"wall_height": -1})
 
 

@@ -32,6 +32,5 @@ def config_path(name: str) -> Path:
         path = directory / name
         if path.is_file():
             return path
-    raise FileNotFoundError(
-        f"config file {name!r} not found in any of: "
-        + ", ".join(str(d) for d in config_dirs()) or "(no config directory found)")
+    searched = ", ".join(str(d) for d in config_dirs()) or "(no config directory found)"
+    raise FileNotFoundError(f"config file {name!r} not found in any of: {searched}")

@@ -12,58 +12,104 @@ symmetric mask.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import SceneError
+from .validate import finite_number, number_list, short_repr, vector2
 
 #: A grid larger than this many cells (bounding box) is refused: the simulator keeps a few
 #: float64 arrays of the grid and is meant to run at interactive rates.
 MAX_GRID_CELLS = 4_000_000
+#: Most sides of a round container's polygon and most vertices of a polygon container (the
+#: ROS parameter ``container.sides`` has the same cap).
+MAX_POLYGON_SIDES = 4096
 
 #: Neighbour offsets (drow, dcol): the 4 axis neighbours, then the 4 diagonals.
 AXIS_OFFSETS = ((0, 1), (0, -1), (1, 0), (-1, 0))
 DIAGONAL_OFFSETS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-def _finite_positive(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SceneError(name, f"must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise SceneError(name, f"must be a finite number > 0, got {value!r}")
+def regular_polygon(radius: float, sides: int = 64, centre=(0.0, 0.0)) -> np.ndarray:
+    """Vertices (sides x 2, m) of a regular polygon inscribed in a circle: a round skillet.
+
+    ``radius`` > 0 (m), ``sides`` a whole number in [3, MAX_POLYGON_SIDES], ``centre`` (x, y)
+    (m); SceneError naming ``container.<field>`` otherwise.
+    """
+    radius = finite_number("container.radius", radius, lo=0.0, lo_open=True)
+    sides = finite_number("container.sides", sides, lo=3, hi=MAX_POLYGON_SIDES, integer=True)
+    cx, cy = vector2("container.centre", centre)
+    # Beyond this coordinate the polygon's area (shoelace terms x * y) would overflow.
+    limit = math.sqrt(sys.float_info.max / (4.0 * sides))
+    if radius > limit:
+        raise SceneError("container.radius", f"is too large: at most {limit:.3g} m for "
+                                             f"{sides} sides, got {radius!r}")
+    if max(abs(cx), abs(cy)) + radius > limit:
+        raise SceneError("container.centre", f"is too far out: |x|, |y| + radius at most "
+                                             f"{limit:.3g} m, got {(cx, cy)!r}")
+    a = np.linspace(0.0, 2.0 * math.pi, sides, endpoint=False)
+    return np.column_stack([cx + radius * np.cos(a), cy + radius * np.sin(a)])
+
+
+def polygon_vertices(vertices) -> np.ndarray:
+    """An (N, 2) float array from a list of [x, y] pairs, a flat [x0, y0, x1, y1, ...] list
+    or a numeric array (m); SceneError naming ``container.vertices`` for anything else
+    (strings, booleans, ragged or nested junk, more than MAX_POLYGON_SIDES vertices)."""
+    field = "container.vertices"
+    if isinstance(vertices, np.ndarray):
+        if vertices.dtype.kind not in "fiu":
+            raise SceneError(field, f"must be numbers (m), got an array of {vertices.dtype}")
+        v = vertices.astype(float)
+        if v.ndim == 1 and v.size % 2 == 0:
+            v = v.reshape(-1, 2)                                  # [x0, y0, x1, y1, ...]
+    elif isinstance(vertices, (list, tuple)):
+        if len(vertices) > 2 * MAX_POLYGON_SIDES:
+            raise SceneError(field, f"has more than {MAX_POLYGON_SIDES} vertices")
+        if not any(isinstance(c, (list, tuple, np.ndarray)) for c in vertices):
+            what = "a flat list of an even count of numbers [x0, y0, x1, y1, ...] (m)"
+            if len(vertices) % 2:
+                raise SceneError(field, f"must be {what}, got {len(vertices)} numbers")
+            v = np.array(number_list(field, vertices, None, what), dtype=float).reshape(-1, 2)
+        else:                                                     # [[x0, y0], [x1, y1], ...]
+            what = ("a list of [x, y] pairs of numbers in metres (or a flat list of an even "
+                    "count of numbers)")
+            rows = []
+            for i, p in enumerate(vertices):
+                try:
+                    rows.append(number_list(field, p, 2, what))
+                except SceneError:
+                    raise SceneError(field, f"must be {what}; item {i} is {short_repr(p)}") \
+                        from None
+            v = np.array(rows, dtype=float).reshape(-1, 2)
+    else:
+        raise SceneError(field, f"must be a list of [x, y] pairs in metres, got "
+                                f"{type(vertices).__name__}")
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise SceneError(field, f"must be a list of [x, y] pairs, got an array of shape {v.shape}")
+    if len(v) > MAX_POLYGON_SIDES:
+        raise SceneError(field, f"has {len(v)} vertices, more than {MAX_POLYGON_SIDES}")
     return v
 
 
-def regular_polygon(radius: float, sides: int = 64, centre=(0.0, 0.0)) -> np.ndarray:
-    """Vertices (sides x 2, m) of a regular polygon inscribed in a circle: a round skillet."""
-    radius = _finite_positive("container.radius", radius)
-    if int(sides) != sides or sides < 3:
-        raise SceneError("container.sides", f"must be an integer >= 3, got {sides!r}")
-    a = np.linspace(0.0, 2.0 * math.pi, int(sides), endpoint=False)
-    return np.column_stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)])
-
-
 def _validate_polygon(vertices) -> np.ndarray:
-    try:
-        v = np.asarray(vertices, dtype=float)
-    except (TypeError, ValueError):
-        raise SceneError("container.vertices", "must be a list of [x, y] pairs in metres") from None
-    if v.ndim != 2 or v.shape[1] != 2:
-        raise SceneError("container.vertices",
-                         f"must be a list of [x, y] pairs, got an array of shape {v.shape}")
+    v = polygon_vertices(vertices)
     if len(v) < 3:
         raise SceneError("container.vertices", f"needs at least 3 vertices, got {len(v)}")
     if not np.all(np.isfinite(v)):
         raise SceneError("container.vertices", "contains a NaN or infinite coordinate")
-    edges = np.roll(v, -1, axis=0) - v
-    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    with np.errstate(over="ignore", invalid="ignore"):
+        extent = np.ptp(v, axis=0)
+        edges = np.roll(v, -1, axis=0) - v
+        lengths = np.hypot(edges[:, 0], edges[:, 1])
+        area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    if not (np.all(np.isfinite(extent)) and np.all(np.isfinite(lengths))
+            and math.isfinite(area2)):
+        raise SceneError("container.vertices", "is too large: its size or area overflows a float")
     scale = float(np.max(lengths))
     if scale == 0.0 or np.any(lengths <= 1e-12 * scale):
         raise SceneError("container.vertices", "has repeated (coincident) consecutive vertices")
-    area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
     if abs(area2) <= 1e-9 * scale * scale:
         raise SceneError("container.vertices", "is degenerate: the polygon has no area")
     if area2 < 0:                       # make it counter-clockwise
@@ -76,8 +122,31 @@ def _validate_polygon(vertices) -> np.ndarray:
     # A convex polygon winds once: the turning angles must add up to 2 pi.
     turn = np.arctan2(cross, np.sum(edges * np.roll(edges, -1, axis=0), axis=1))
     if abs(float(np.sum(turn)) - 2.0 * math.pi) > 1e-6:
-        raise SceneError("container.vertices", "is not a simple convex polygon (it winds more than once)")
+        raise SceneError("container.vertices",
+                         "is not a simple convex polygon (it winds more than once)")
     return v
+
+
+def grid_size(vertices: np.ndarray, resolution: float) -> tuple:
+    """(nx, ny) cells of the grid over a polygon's bounding box at ``resolution`` (m),
+    worked out arithmetically: SceneError naming ``resolution`` if it has more than
+    MAX_GRID_CELLS cells or its cell area dx^2 underflows, before anything is allocated."""
+    dx = resolution
+    extent = np.ptp(np.asarray(vertices, dtype=float), axis=0)
+    with np.errstate(over="ignore", divide="ignore"):
+        fx, fy = float(extent[0]) / dx, float(extent[1]) / dx
+    if not (math.isfinite(fx) and math.isfinite(fy)) or fx > MAX_GRID_CELLS \
+            or fy > MAX_GRID_CELLS:
+        raise SceneError("resolution", f"{dx!r} m gives a grid of about {fx:.3g} x {fy:.3g} "
+                                       f"cells, more than the limit of {MAX_GRID_CELLS}")
+    nx = max(1, int(math.ceil(fx - 1e-9)))
+    ny = max(1, int(math.ceil(fy - 1e-9)))
+    if nx * ny > MAX_GRID_CELLS:
+        raise SceneError("resolution", f"{dx} m gives a grid of {nx} x {ny} = {nx * ny} cells, "
+                                       f"more than the limit of {MAX_GRID_CELLS}")
+    if not dx * dx >= sys.float_info.min:
+        raise SceneError("resolution", f"{dx!r} m is too small: the cell area dx^2 underflows")
+    return nx, ny
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,20 +177,17 @@ class Container:
     def build(cls, vertices, wall_height: float, resolution: float) -> "Container":
         """Validate and grid a container; SceneError naming the bad field otherwise."""
         v = _validate_polygon(vertices)
-        wall_height = _finite_positive("container.wall_height", wall_height)
-        dx = _finite_positive("resolution", resolution)
+        wall_height = finite_number("container.wall_height", wall_height, lo=0.0, lo_open=True)
+        dx = finite_number("resolution", resolution, lo=0.0, lo_open=True)
+        nx, ny = grid_size(v, dx)
         lo, hi = v.min(axis=0), v.max(axis=0)
-        nx = max(1, int(math.ceil((hi[0] - lo[0]) / dx - 1e-9)))
-        ny = max(1, int(math.ceil((hi[1] - lo[1]) / dx - 1e-9)))
-        if nx * ny > MAX_GRID_CELLS:
-            raise SceneError("resolution", f"{dx} m gives a grid of {nx} x {ny} = {nx * ny} cells, "
-                                           f"more than the limit of {MAX_GRID_CELLS}")
         mid = (lo + hi) / 2.0
         x = mid[0] + (np.arange(nx) - (nx - 1) / 2.0) * dx
         y = mid[1] + (np.arange(ny) - (ny - 1) / 2.0) * dx
         mask = points_in_convex_polygon(v, x[None, :], y[:, None])
         if not mask.any():
-            raise SceneError("resolution", f"{dx} m is too coarse: no cell centre lies inside the container")
+            raise SceneError("resolution", f"{dx} m is too coarse: no cell centre lies inside "
+                                           f"the container")
         padded = np.pad(mask, 1, constant_values=False)
         rim = mask & ~np.logical_and.reduce([padded[1 + dr:1 + dr + ny, 1 + dc:1 + dc + nx]
                                              for dr, dc in AXIS_OFFSETS])

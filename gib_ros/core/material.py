@@ -12,17 +12,22 @@ relative viscosity (1 = a dry free-flowing grain), unless ``collapse_steps`` is 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 
 import yaml
 
 from .config_files import config_path
 from .errors import SceneError
+from .validate import finite_number, mapping, short_repr
 
 #: Frames per collapse of a material of relative viscosity 1 (§III.B reading, see above).
 STEPS_PER_VISCOSITY = 4.0
 
 DEFAULT_MATERIAL = "fried_rice"
+
+#: Largest ``collapse_steps`` and ``local_passes`` accepted (frames or passes).
+MAX_FRAMES_KNOB = 100_000
 
 
 @dataclass(frozen=True)
@@ -45,32 +50,29 @@ class Material:
     sources: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
-        def number(key, lo, hi, lo_open=True, hi_open=True):
-            value = getattr(self, key)
-            try:
-                v = float(value)
-            except (TypeError, ValueError):
-                raise SceneError(f"material.{key}", f"must be a number, got {value!r}") from None
-            ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-            if not ok:
-                raise SceneError(f"material.{key}", f"must be in {'(' if lo_open else '['}{lo}, "
-                                                    f"{hi}{')' if hi_open else ']'}, got {value!r}")
-            object.__setattr__(self, key, v)
-
-        number("angle_of_repose_deg", 0.0, 90.0)
-        number("friction_angle_deg", 0.0, 90.0, lo_open=False)
-        number("bulk_density", 0.0, math.inf)
-        number("viscosity", 0.0, math.inf)
-        for key in ("collapse_steps", "local_passes"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) \
-                    or value < (0 if key == "collapse_steps" else 1) or value > 100_000:
-                raise SceneError(f"material.{key}", f"must be a whole number in "
-                                 f"[{0 if key == 'collapse_steps' else 1}, 100000], got {value!r}")
-            object.__setattr__(self, key, int(value))
+        if not isinstance(self.name, str):
+            raise SceneError("material.name", f"must be a string, got {short_repr(self.name)}")
+        if not isinstance(self.sources, Mapping):
+            raise SceneError("material.sources", f"must be a mapping, got "
+                                                 f"{type(self.sources).__name__}")
+        for key, lo, hi, lo_open in (("angle_of_repose_deg", 0.0, 90.0, True),
+                                     ("friction_angle_deg", 0.0, 90.0, False),
+                                     ("bulk_density", 0.0, None, True),
+                                     ("viscosity", 0.0, None, True)):
+            object.__setattr__(self, key, finite_number(f"material.{key}", getattr(self, key),
+                                                        lo=lo, hi=hi, lo_open=lo_open,
+                                                        hi_open=True))
+        for key, lo in (("collapse_steps", 0), ("local_passes", 1)):
+            object.__setattr__(self, key, finite_number(f"material.{key}", getattr(self, key),
+                                                        lo=lo, hi=MAX_FRAMES_KNOB, integer=True))
         if self.collapse_steps == 0:
-            object.__setattr__(self, "collapse_steps",
-                               max(1, int(round(STEPS_PER_VISCOSITY * self.viscosity))))
+            steps = STEPS_PER_VISCOSITY * self.viscosity
+            if steps > MAX_FRAMES_KNOB:
+                raise SceneError("material.viscosity",
+                                 f"gives {steps:.4g} collapse steps, more than {MAX_FRAMES_KNOB} "
+                                 f"(viscosity at most {MAX_FRAMES_KNOB / STEPS_PER_VISCOSITY:g}, "
+                                 f"or give collapse_steps), got {self.viscosity!r}")
+            object.__setattr__(self, "collapse_steps", max(1, int(round(steps))))
 
     @property
     def repose_rad(self) -> float:
@@ -88,7 +90,8 @@ class Material:
         return math.tan(math.radians(self.friction_angle_deg))
 
     def with_overrides(self, **changes) -> "Material":
-        """A copy with some fields changed (validated); ``collapse_steps`` follows a new viscosity."""
+        """A copy with some fields changed (validated); ``collapse_steps`` follows a new
+        viscosity."""
         if "viscosity" in changes and "collapse_steps" not in changes:
             changes["collapse_steps"] = 0
         return replace(self, **changes)
@@ -112,7 +115,8 @@ def load_material_presets(path=None) -> dict:
 
 
 def material_from(spec) -> Material:
-    """A Material from a preset name, a dict (optionally with ``preset`` to start from) or a Material."""
+    """A Material from a preset name, a mapping (optionally with ``preset`` to start from) or
+    a Material; SceneError naming ``material`` or ``material.<field>`` otherwise."""
     if isinstance(spec, Material):
         return spec
     presets = load_material_presets()
@@ -120,16 +124,17 @@ def material_from(spec) -> Material:
         spec = DEFAULT_MATERIAL
     if isinstance(spec, str):
         if spec not in presets:
-            raise SceneError("material", f"unknown preset {spec!r}; known: {', '.join(sorted(presets))}")
+            raise SceneError("material", f"unknown preset {spec!r}; known: "
+                                         f"{', '.join(sorted(presets))}")
         return presets[spec]
-    if isinstance(spec, dict):
-        spec = dict(spec)
-        base = spec.pop("preset", None)
+    if isinstance(spec, Mapping):
         known = set(Material.__dataclass_fields__)
-        unknown = set(spec) - known
-        if unknown:
-            raise SceneError("material", f"unknown field(s) {sorted(unknown)}; known: {sorted(known)}")
+        spec = dict(mapping("material", spec, known | {"preset"}))
+        base = spec.pop("preset", None)
         if base is not None:
+            if not isinstance(base, str):
+                raise SceneError("material.preset", f"must be a preset name, got "
+                                                    f"{short_repr(base)}")
             return material_from(base).with_overrides(**spec)
         return Material(**spec)
     raise SceneError("material", f"must be a preset name or a mapping, got {type(spec).__name__}")

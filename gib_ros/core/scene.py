@@ -7,23 +7,31 @@ angles in degrees.
 """
 from __future__ import annotations
 
+import copy
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .auto_resolution import DEFAULT_ERROR_TARGET
 from .container import Container, regular_polygon
 from .errors import SceneError
 from .material import Material, material_from
+from .validate import choice, finite_number, mapping, vector2
 
 COLLAPSE_MODELS = ("ts", "local")
 #: After-collapse surface of the proposed model: our equal-volume cone (default) or the
 #: paper's literal difference of two Gaussians (see gib_ros.core.ts_collapse).
 TS_SURFACES = ("cone", "gaussian")
 
-#: The default scene: a 26 cm skillet with 5 cm walls and a 0.3 l heap of fried rice (about 180 g). At 13 mm
-#: cells it has about the paper's 317 vertices (Table I), which the authors found natural.
+#: Volume (m^3) of a preset initial scene that gives none (0.3 l, about 180 g of fried rice).
+INITIAL_VOLUME = 3.0e-4
+
+#: The default scene: a 26 cm skillet with 5 cm walls and a 0.3 l heap of fried rice (about
+#: 180 g). At 13 mm cells it has about the paper's 317 vertices (Table I), which the authors
+#: found natural.
 DEFAULTS = {
     "container": {"shape": "circle", "radius": 0.13, "sides": 64},
     "wall_height": 0.05,
@@ -31,44 +39,47 @@ DEFAULTS = {
     "material": "fried_rice",
     "collapse_model": "ts",
     "ts_surface": "cone",
-    "initial": {"preset": "pile", "volume": 3.0e-4},
-    "auto_error_target": 0.05,
+    "initial": {"preset": "pile", "volume": INITIAL_VOLUME},
+    "auto_error_target": DEFAULT_ERROR_TARGET,
 }
 
 INITIAL_PRESETS = ("pile", "column", "flat", "spike", "none")
-
-
-def _number(name, value, lo=0.0, lo_open=True):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SceneError(name, f"must be a number, got {value!r}") from None
-    if not math.isfinite(v) or (v <= lo if lo_open else v < lo):
-        raise SceneError(name, f"must be a finite number {'>' if lo_open else '>='} {lo}, got {value!r}")
-    return v
+#: Fields of a circle container, a polygon container and a preset initial scene.
+CIRCLE_FIELDS = ("shape", "radius", "sides", "centre")
+POLYGON_FIELDS = ("shape", "vertices")
+PRESET_FIELDS = ("preset", "volume", "centre", "radius", "angle_deg")
+#: A preset's cells across the container's bounding box, at least, in each direction.
+MIN_CELLS_ACROSS = 3
 
 
 def build_container(spec, wall_height, resolution) -> Container:
-    """Container from ``{"shape": "circle", "radius", "sides"}`` or ``{"shape": "polygon", "vertices"}``."""
-    if not isinstance(spec, dict):
-        raise SceneError("container", f"must be a mapping, got {type(spec).__name__}")
+    """Container from ``{"shape": "circle", "radius", "sides", "centre"}`` or
+    ``{"shape": "polygon", "vertices"}`` (pairs or a flat [x0, y0, x1, y1, ...] list)."""
+    spec = mapping("container", spec)
     shape = spec.get("shape", "polygon" if "vertices" in spec else "circle")
+    shape = choice("container.shape", shape, ("circle", "polygon"))
     if shape == "circle":
-        unknown = set(spec) - {"shape", "radius", "sides", "centre"}
-        vertices = regular_polygon(spec.get("radius", 0.13), spec.get("sides", 64), spec.get("centre", (0.0, 0.0)))
-    elif shape == "polygon":
-        unknown = set(spec) - {"shape", "vertices"}
+        mapping("container", spec, CIRCLE_FIELDS)
+        vertices = regular_polygon(spec.get("radius", 0.13), spec.get("sides", 64),
+                                   spec.get("centre", (0.0, 0.0)))
+    else:
+        mapping("container", spec, POLYGON_FIELDS)
         if "vertices" not in spec:
             raise SceneError("container.vertices", "is required for a polygon container")
         vertices = spec["vertices"]
-        flat = np.asarray(vertices, dtype=object)
-        if flat.ndim == 1 and len(flat) % 2 == 0 and all(not isinstance(a, (list, tuple)) for a in flat):
-            vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)     # [x0, y0, x1, y1, ...]
-    else:
-        raise SceneError("container.shape", f"must be 'circle' or 'polygon', got {shape!r}")
-    if unknown:
-        raise SceneError("container", f"unknown field(s) {sorted(unknown)}")
     return Container.build(vertices, wall_height, resolution)
+
+
+def check_cells_across(container: Container) -> None:
+    """SceneError naming ``resolution`` unless a cell is at most 1/MIN_CELLS_ACROSS of the
+    container's bounding box in each direction (a cell larger than the container)."""
+    w, h = np.ptp(container.vertices, axis=0)
+    dx = container.resolution
+    if min(w, h) / dx < MIN_CELLS_ACROSS * (1.0 - 1e-9):
+        raise SceneError("resolution", f"{dx} m is too coarse: the container ({w:.4g} x {h:.4g} "
+                                       f"m) needs at least {MIN_CELLS_ACROSS} cells across in "
+                                       f"each direction, i.e. a resolution <= "
+                                       f"{min(w, h) / MIN_CELLS_ACROSS:.4g} m")
 
 
 def initial_heights(container: Container, spec, material: Material) -> np.ndarray:
@@ -86,32 +97,46 @@ def initial_heights(container: Container, spec, material: Material) -> np.ndarra
         path = Path(spec)
         try:
             arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise SceneError("initial_heights", f"cannot read {str(path)!r} as a .npy array: {exc}") from None
+        except (OSError, ValueError, EOFError) as exc:
+            raise SceneError("initial_heights", f"cannot read {str(path)!r} as a .npy array: "
+                                                f"{exc}") from None
         return validate_heights(container, arr, "initial_heights")
-    if isinstance(spec, np.ndarray) or (isinstance(spec, dict) and "heights" in spec):
-        arr = spec if isinstance(spec, np.ndarray) else spec["heights"]
-        return validate_heights(container, arr, "initial.heights")
-    if not isinstance(spec, dict):
-        raise SceneError("initial", f"must be a preset mapping, an array or a .npy path, got {type(spec).__name__}")
-    preset = spec.get("preset", "pile")
-    if preset not in INITIAL_PRESETS:
-        raise SceneError("initial.preset", f"must be one of {', '.join(INITIAL_PRESETS)}, got {preset!r}")
-    unknown = set(spec) - {"preset", "volume", "centre", "radius", "angle_deg"}
-    if unknown:
-        raise SceneError("initial", f"unknown field(s) {sorted(unknown)}")
+    if isinstance(spec, np.ndarray):
+        return validate_heights(container, spec, "initial.heights")
+    if isinstance(spec, Mapping) and "heights" in spec:
+        mapping("initial", spec, ("heights",))
+        return validate_heights(container, spec["heights"], "initial.heights")
+    if not isinstance(spec, Mapping):
+        raise SceneError("initial", f"must be a preset mapping, an array or a .npy path, "
+                                    f"got {type(spec).__name__}")
+    preset = choice("initial.preset", spec.get("preset", "pile"), INITIAL_PRESETS)
+    mapping("initial", spec, PRESET_FIELDS)
     h = np.zeros(container.shape)
     if preset == "none":
         return h
-    volume = _number("initial.volume", spec.get("volume", 5.0e-4))
-    cx, cy = spec.get("centre", container.centre)
+    volume = finite_number("initial.volume", spec.get("volume", INITIAL_VOLUME),
+                           lo=0.0, lo_open=True)
+    cx, cy = vector2("initial.centre", spec.get("centre", container.centre))
     X, Y = container.grid_xy()
-    r = np.hypot(X - float(cx), Y - float(cy))
+    with np.errstate(over="ignore", invalid="ignore"):
+        h = _preset_heights(container, preset, spec, material, volume, X, Y, cx, cy)
+        finite = bool(np.all(np.isfinite(h))) and math.isfinite(container.volume(h))
+    if not finite:
+        raise SceneError("initial.volume" if "volume" in spec else "initial",
+                         f"the {preset} preset of {volume!r} m^3 gives heights or a volume "
+                         f"beyond the float range on this grid")
+    return h
+
+
+def _preset_heights(container, preset, spec, material, volume, X, Y, cx, cy) -> np.ndarray:
+    """The heights of a preset (see :func:`initial_heights`), all inputs checked but the
+    preset's own numbers (angle_deg, radius)."""
+    r = np.hypot(X - cx, Y - cy)
     mask = container.mask
     if preset == "pile":
-        angle = _number("initial.angle_deg", spec.get("angle_deg", min(85.0, material.angle_of_repose_deg + 20.0)))
-        if angle >= 90.0:
-            raise SceneError("initial.angle_deg", f"must be below 90, got {angle}")
+        default_angle = min(85.0, material.angle_of_repose_deg + 20.0)
+        angle = finite_number("initial.angle_deg", spec.get("angle_deg", default_angle),
+                              lo=0.0, hi=90.0, lo_open=True, hi_open=True)
         # find the apex a of h = max(a - r tan(angle), 0) whose discrete volume is `volume`
         t = math.tan(math.radians(angle))
         lo, hi = 1e-6, 10.0
@@ -121,7 +146,7 @@ def initial_heights(container: Container, spec, material: Material) -> np.ndarra
             lo, hi = (a, hi) if v < volume else (lo, a)
         shape = np.maximum(a - r * t, 0.0)
     elif preset == "column":
-        radius = _number("initial.radius", spec.get("radius", 0.03))
+        radius = finite_number("initial.radius", spec.get("radius", 0.03), lo=0.0, lo_open=True)
         shape = (r <= radius + 1e-12).astype(float)
     elif preset == "flat":
         shape = np.ones(container.shape)
@@ -135,20 +160,33 @@ def initial_heights(container: Container, spec, material: Material) -> np.ndarra
 
 
 def validate_heights(container: Container, heights, name: str = "heights") -> np.ndarray:
-    """A float64 copy of ``heights`` after checking shape, finiteness, sign and the outside."""
+    """A float64 copy of ``heights`` (m) after checking type, shape, finiteness, sign, the
+    outside and that their volume fits in a float; SceneError naming ``name`` otherwise."""
     try:
-        arr = np.array(heights, dtype=float)
-    except (TypeError, ValueError):
-        raise SceneError(name, "must be an array of numbers (m)") from None
+        raw = heights if isinstance(heights, np.ndarray) else np.asarray(heights)
+    except (TypeError, ValueError, OverflowError):
+        raw = None
+    if raw is None or raw.dtype.kind not in "fiu":
+        kind = "no array" if raw is None else f"an array of {raw.dtype}"
+        raise SceneError(name, f"must be an array of numbers (m), got {kind}")
+    arr = np.array(raw, dtype=float)
     if arr.shape != container.shape:
-        raise SceneError(name, f"must have the grid's shape (rows, columns) = {container.shape}, got {arr.shape}")
+        raise SceneError(name, f"must have the grid's shape (rows, columns) = {container.shape}, "
+                               f"got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise SceneError(name, f"contains {int(np.sum(~np.isfinite(arr)))} NaN or infinite value(s)")
+        raise SceneError(name, f"contains {int(np.sum(~np.isfinite(arr)))} NaN or infinite "
+                               f"value(s)")
     if np.any(arr < 0.0):
-        raise SceneError(name, f"contains {int(np.sum(arr < 0.0))} negative height(s), min {float(arr.min())} m")
+        raise SceneError(name, f"contains {int(np.sum(arr < 0.0))} negative height(s), "
+                               f"min {float(arr.min())} m")
     outside = ~container.mask & (arr != 0.0)
     if np.any(outside):
-        raise SceneError(name, f"has material in {int(outside.sum())} cell(s) outside the container")
+        raise SceneError(name, f"has material in {int(outside.sum())} cell(s) outside the "
+                               f"container")
+    with np.errstate(over="ignore"):
+        volume = container.volume(arr)
+    if not math.isfinite(volume):
+        raise SceneError(name, "is too large: the volume of these heights overflows a float")
     return arr
 
 
@@ -164,33 +202,36 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data: dict | None = None) -> "Scene":
-        data = dict(data or {})
-        unknown = set(data) - set(DEFAULTS)
-        if unknown:
-            raise SceneError("scene", f"unknown field(s) {sorted(unknown)}; known: {sorted(DEFAULTS)}")
-        spec = {**DEFAULTS, **data}
-        if spec["resolution"] == "auto":
+        """Fill in DEFAULTS and validate; SceneError naming the first bad field (``data``
+        is not changed)."""
+        data = dict(mapping("scene", {} if data is None else data, DEFAULTS))
+        spec = {**copy.deepcopy(DEFAULTS), **data}
+        wall_height = finite_number("wall_height", spec["wall_height"], lo=0.0, lo_open=True)
+        finite_number("auto_error_target", spec["auto_error_target"], lo=0.0, lo_open=True)
+        model = choice("collapse_model", spec["collapse_model"], COLLAPSE_MODELS)
+        choice("ts_surface", spec["ts_surface"], TS_SURFACES)
+        if isinstance(spec["resolution"], str) and spec["resolution"] == "auto":
             spec["resolution"] = cls.auto_resolution(spec)["resolution"]
-        container = build_container(spec["container"], spec["wall_height"], spec["resolution"])
+        container = build_container(spec["container"], wall_height, spec["resolution"])
+        check_cells_across(container)
         material = material_from(spec["material"])
-        model = spec["collapse_model"]
-        if model not in COLLAPSE_MODELS:
-            raise SceneError("collapse_model", f"must be one of {', '.join(COLLAPSE_MODELS)}, got {model!r}")
-        if spec["ts_surface"] not in TS_SURFACES:
-            raise SceneError("ts_surface", f"must be one of {', '.join(TS_SURFACES)}, got {spec['ts_surface']!r}")
         heights = initial_heights(container, spec["initial"], material)
         heights.setflags(write=False)
-        return cls(spec=spec, container=container, material=material, collapse_model=model, initial=heights)
+        return cls(spec=spec, container=container, material=material, collapse_model=model,
+                   initial=heights)
 
     @staticmethod
     def auto_resolution(spec: dict) -> dict:
         """Resolve ``resolution: auto`` (see :mod:`gib_ros.core.auto_resolution`)."""
         from .auto_resolution import pick_resolution
         initial = spec.get("initial")
-        if isinstance(initial, (str, Path, np.ndarray)) or (isinstance(initial, dict) and "heights" in initial):
+        if isinstance(initial, (str, Path, np.ndarray)) \
+                or (isinstance(initial, Mapping) and "heights" in initial):
             raise SceneError("resolution", "'auto' needs a preset initial scene: a heights array "
                                            "belongs to one grid")
-        target = _number("auto_error_target", spec.get("auto_error_target", 0.05))
+        target = finite_number("auto_error_target",
+                               spec.get("auto_error_target", DEFAULT_ERROR_TARGET),
+                               lo=0.0, lo_open=True)
         return pick_resolution({k: v for k, v in spec.items() if k != "auto_error_target"}, target)
 
     def to_dict(self) -> dict:

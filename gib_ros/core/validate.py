@@ -71,7 +71,7 @@ def finite_number(field: str, value, lo=None, hi=None, lo_open: bool = False,
         elif is_number(value):
             got = "a number too large for a float"
         else:
-            got = f"{type(value).__name__} {_short(value)}"
+            got = f"{type(value).__name__} {short_repr(value)}"
         raise SceneError(field, f"must be {expected}, got {got}")
     bad = not math.isfinite(v) or (integer and v != math.floor(v))
     if not bad and lo is not None:
@@ -79,27 +79,41 @@ def finite_number(field: str, value, lo=None, hi=None, lo_open: bool = False,
     if not bad and hi is not None:
         bad = v >= hi if hi_open else v > hi
     if bad:
-        raise SceneError(field, f"must be {expected}, got {_short(value)}")
+        raise SceneError(field, f"must be {expected}, got {short_repr(value)}")
     return int(v) if integer else v
 
 
 def vector2(field: str, value) -> tuple:
     """(x, y) floats from a sequence of exactly two finite numbers (m); SceneError otherwise."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist() if value.ndim == 1 else value
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise SceneError(field, f"must be a pair [x, y] of finite numbers (m), got {_short(value)}")
-    return (finite_number(f"{field}[0]", value[0]), finite_number(f"{field}[1]", value[1]))
+    pair = number_list(field, value, 2, "a pair [x, y] of finite numbers (m)")
+    if not all(math.isfinite(c) for c in pair):
+        raise SceneError(field, f"must be a pair [x, y] of finite numbers (m), got "
+                                f"{short_repr(value)}")
+    return pair
+
+
+def number_list(field: str, value, n=None, what: str = "a list of numbers") -> tuple:
+    """Floats (maybe NaN or infinite) from a list, tuple or 1-D numeric array of numbers
+    (``n`` of them unless None); SceneError(field, "must be <what>, ...") otherwise."""
+    if isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype.kind in "fiu":
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n):
+        raise SceneError(field, f"must be {what}, got {short_repr(value)}")
+    out = tuple(_as_float(c) for c in value)
+    if any(c is None for c in out):
+        raise SceneError(field, f"must be {what}, got {short_repr(value)}")
+    return out
 
 
 def mapping(field: str, value, known=None) -> Mapping:
     """``value`` if it is a mapping whose keys are all in ``known`` (None: any)."""
     if not isinstance(value, Mapping):
-        raise SceneError(field, f"must be a mapping, got {type(value).__name__} {_short(value)}")
+        raise SceneError(field, f"must be a mapping, got {type(value).__name__} "
+                                f"{short_repr(value)}")
     if known is not None:
         unknown = [k for k in value if k not in known]
         if unknown:
-            raise SceneError(field, f"unknown field(s) {sorted(map(repr, unknown))}; "
+            raise SceneError(field, f"unknown field(s) {sorted(unknown, key=repr)}; "
                                     f"known: {sorted(known)}")
     return value
 
@@ -107,11 +121,11 @@ def mapping(field: str, value, known=None) -> Mapping:
 def choice(field: str, value, choices) -> str:
     """``value`` if it is one of the strings ``choices``."""
     if not isinstance(value, str) or value not in choices:
-        raise SceneError(field, f"must be one of {', '.join(choices)}, got {_short(value)}")
+        raise SceneError(field, f"must be one of {', '.join(choices)}, got {short_repr(value)}")
     return value
 
 
-def _short(value, limit: int = 80) -> str:
+def short_repr(value, limit: int = 80) -> str:
     """repr(value), cut to ``limit`` characters (an error message never floods a log)."""
     try:
         text = repr(value)
@@ -128,10 +142,10 @@ def _components(name: str, value, n: int, what: str) -> tuple:
             raise ValueError(f"{name} must be {what}, got an array {value.dtype} {value.shape}")
         value = value.reshape(-1).tolist()
     elif not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ValueError(f"{name} must be {what}, got {_short(value)}")
+        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
     out = tuple(_as_float(c) for c in value)
     if any(c is None or not math.isfinite(c) for c in out):
-        raise ValueError(f"{name} must be {what}, got {_short(value)}")
+        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
     return out
 
 
@@ -142,7 +156,7 @@ def gravity_vector(g) -> tuple:
     """
     x, y, z = _components("gravity", g, 3, "3 finite numbers (x, y, z)")
     if _norm((x, y, z)) < MIN_GRAVITY_NORM:
-        raise ValueError(f"gravity must have a non-zero length, got {_short(g)}")
+        raise ValueError(f"gravity must have a non-zero length, got {short_repr(g)}")
     return (x, y, z)
 
 
@@ -159,7 +173,8 @@ def orientation_quaternion(q) -> tuple:
     """
     x, y, z, w = _components("orientation", q, 4, "a quaternion of 4 finite numbers (x, y, z, w)")
     if _norm((x, y, z, w)) < MIN_QUATERNION_NORM:
-        raise ValueError(f"orientation quaternion must be finite and non-zero, got {_short(q)}")
+        raise ValueError(f"orientation quaternion must be finite and non-zero, got "
+                         f"{short_repr(q)}")
     return (x, y, z, w)
 
 
@@ -167,7 +182,7 @@ def time_step(dt) -> float:
     """``dt`` (s) as a float; ValueError unless it is a finite number > 0."""
     v = _as_float(dt)
     if v is None:
-        raise ValueError(f"dt must be a number of seconds, got {_short(dt)}")
+        raise ValueError(f"dt must be a number of seconds, got {short_repr(dt)}")
     if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"dt must be a finite number of seconds > 0, got {_short(dt)}")
+        raise ValueError(f"dt must be a finite number of seconds > 0, got {short_repr(dt)}")
     return v
