@@ -4,6 +4,13 @@ import os
 import time
 
 import pytest
+from hypothesis import settings
+
+# Hypothesis: deterministic in CI (CI=true), exploring locally. No deadline either way: the
+# machines are shared and speed belongs in benchmarks.
+settings.register_profile('ci', derandomize=True, database=None, deadline=None)
+settings.register_profile('dev', deadline=None)
+settings.load_profile('ci' if os.environ.get('CI', '').lower() in ('1', 'true', 'yes') else 'dev')
 
 os.environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

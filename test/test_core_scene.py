@@ -1,5 +1,6 @@
 """§II.A container, materials, scenes: validation names the bad field, the outside stays empty."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -7,6 +8,11 @@ from hypothesis import given, settings, strategies as st
 
 from gib_ros.core import Container, Scene, SceneError, Simulator, load_material_presets, material_from
 from gib_ros.core.container import MAX_GRID_CELLS, points_in_convex_polygon, regular_polygon
+from gib_ros.core.gravity import gravity_from_quaternion, unit_gravity
+from gib_ros.core.material import Material
+from gib_ros.core.scene import DEFAULTS, INITIAL_VOLUME, MIN_CELLS_ACROSS
+from gib_ros.core.validate import (finite_number, gravity_vector, orientation_quaternion,
+                                   time_step, vector2)
 
 SQUARE = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
 
@@ -149,7 +155,6 @@ def test_set_heights_refuses_bad_arrays_and_keeps_the_state():
 
 def test_auto_resolution_picks_the_coarsest_grid_under_the_error_target():
     from gib_ros.core.auto_resolution import pick_resolution
-    from gib_ros.core.scene import DEFAULTS
     scene = Scene.from_dict({"resolution": "auto"})
     choice = pick_resolution({k: v for k, v in DEFAULTS.items() if k not in ("resolution", "auto_error_target")})
     assert scene.container.resolution == pytest.approx(choice["resolution"])
@@ -158,3 +163,194 @@ def test_auto_resolution_picks_the_coarsest_grid_under_the_error_target():
     assert all(t["error"] > 0.05 for t in coarser)
     with pytest.raises(SceneError, match=r"^resolution: 'auto' needs a preset"):
         Scene.from_dict({"resolution": "auto", "initial": {"heights": np.zeros((3, 3))}})
+
+
+# -- issue 7: every input checked, in one place ------------------------------------------
+NAN, INF = float("nan"), float("inf")
+
+
+def refused(data, field, match=None):
+    """Scene.from_dict(data) raises SceneError naming ``field`` at once and leaves data alone."""
+    before = repr(data)
+    start = time.perf_counter()
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict(data)
+    assert time.perf_counter() - start < 2.0          # a hang guard, not a speed target
+    assert err.value.field == field, str(err.value)
+    assert str(err.value).startswith(field + ": ")
+    if match:
+        assert any(m in str(err.value) for m in match.split("|")), str(err.value)
+    assert repr(data) == before
+    return str(err.value)
+
+
+@pytest.mark.parametrize("data, field, match", [
+    ({"initial": {"preset": "flat", "volume": 1e308}}, "initial.volume", "float range"),
+    ({"initial": {"preset": "pile", "volume": 1e308}}, "initial.volume", "float range"),
+    ({"initial": {"preset": "pile", "centre": [NAN, 0]}}, "initial.centre", "finite"),
+    ({"initial": {"preset": "column", "centre": [0, INF]}}, "initial.centre", "finite"),
+    ({"initial": {"centre": "ab"}}, "initial.centre", "pair"),
+    ({"initial": {"centre": 5}}, "initial.centre", "pair"),
+    ({"initial": {"volume": "3e-4"}}, "initial.volume", "string"),
+    ({"initial": {"volume": True}}, "initial.volume", "boolean"),
+    ({"initial": {"angle_deg": 90}}, "initial.angle_deg", "(0, 90)"),
+    ({"initial": {"preset": "column", "radius": -1}}, "initial.radius", "> 0"),
+    ({"initial": {"preset": ["pile"]}}, "initial.preset", "one of"),
+    ({"initial": {"preset": "flat", "colour": 1}}, "initial", "unknown"),
+    ({"initial": {"heights": np.zeros((20, 20)), "volume": 1}}, "initial", "unknown"),
+    ({"initial": {"heights": [["a"] * 20] * 20}}, "initial.heights", "numbers"),
+    ({"initial": {"heights": np.ones((20, 20), dtype=bool)}}, "initial.heights", "numbers"),
+    ({"initial": [1, 2]}, "initial", "mapping"),
+    ({"container": {"sides": "many"}}, "container.sides", "[3, 4096]"),
+    ({"container": {"sides": 5000}}, "container.sides", "[3, 4096]"),
+    ({"container": {"sides": 3.5}}, "container.sides", "whole"),
+    ({"container": {"sides": True}}, "container.sides", "boolean"),
+    ({"container": {"centre": "ab"}}, "container.centre", "pair"),
+    ({"container": {"centre": 5}}, "container.centre", "pair"),
+    ({"container": {"centre": [0.1]}}, "container.centre", "pair"),
+    ({"container": {"radius": 1e300}}, "container.radius", "too large"),
+    ({"container": {"radius": 0.1, "centre": [1e200, 0]}}, "container.centre", "too far"),
+    ({"container": {"shape": 3}}, "container.shape", "circle"),
+    ({"container": [0.13]}, "container", "mapping"),
+    ({"container": {"radius": 0.13, "vertices": SQUARE}}, "container", "unknown"),
+    ({"container": {"shape": "polygon", "vertices": [0, 0, 1, 0, 0, True]}},
+     "container.vertices", "numbers"),
+    ({"container": {"shape": "polygon", "vertices": [["0", 0], [1, 0], [0, 1]]}},
+     "container.vertices", "numbers"),
+    ({"container": {"shape": "polygon", "vertices": [[0, 0], [1e200, 0], [0, 1e200]]}},
+     "container.vertices", "overflow"),
+    ({"container": {"shape": "polygon", "vertices": "abc"}}, "container.vertices", "pairs"),
+    ({"resolution": 5e-324}, "resolution", "limit"),
+    ({"resolution": 1e-6}, "resolution", "limit"),
+    ({"resolution": "0.01"}, "resolution", "string"),
+    ({"resolution": True}, "resolution", "boolean"),
+    ({"resolution": 10 ** 400}, "resolution", "too large for a float"),
+    ({"resolution": [0.01]}, "resolution", "finite number"),
+    ({"resolution": 0.1}, "resolution", "at least 3 cells across"),
+    ({"container": {"radius": 0.001}}, "resolution", "at least 3 cells across"),
+    ({"wall_height": "0.05"}, "wall_height", "string"),
+    ({"wall_height": NAN}, "wall_height", "finite"),
+    ({"auto_error_target": -1}, "auto_error_target", "> 0"),
+    ({"collapse_model": ["ts"]}, "collapse_model", "one of"),
+    ({"ts_surface": None}, "ts_surface", "one of"),
+    ({"material": ["sand"]}, "material", "mapping"),
+    ({"material": {"preset": 5}}, "material.preset", "preset name"),
+    ({"material": {"preset": "sand", "viscosity": 1e308}}, "material.viscosity", "at most"),
+    ({"material": {"preset": "sand", "collapse_steps": NAN}}, "material.collapse_steps", "whole"),
+    ({"material": {1: 2}}, "material", "unknown"),
+    ({5: 1}, "scene", "unknown"),
+])
+def test_bad_scene_input_is_refused_by_name_at_once(data, field, match):
+    refused(data, field, match)
+
+
+@pytest.mark.parametrize("data", [[1, 2], "abc", 5])
+def test_a_scene_must_be_a_mapping(data):
+    refused(data, "scene", "mapping")
+
+
+def test_the_cell_count_is_checked_before_anything_is_allocated():
+    message = refused({"resolution": 1e-6}, "resolution")
+    assert "260000 x 260000" in message and str(MAX_GRID_CELLS) in message
+
+
+def test_three_cells_across_is_the_coarsest_grid():
+    ok = Scene.from_dict({"container": {"shape": "polygon", "vertices": SQUARE},
+                          "resolution": 0.2 / MIN_CELLS_ACROSS, "initial": {"preset": "flat"}})
+    assert ok.container.shape == (MIN_CELLS_ACROSS, MIN_CELLS_ACROSS)
+    refused({"container": {"shape": "polygon", "vertices": SQUARE}, "resolution": 0.2 / 2.9},
+            "resolution", "at least 3 cells across")
+
+
+def test_a_preset_without_a_volume_gets_the_default_scenes_volume():
+    assert DEFAULTS["initial"]["volume"] == INITIAL_VOLUME
+    for preset in ("pile", "column", "flat", "spike"):
+        scene = Scene.from_dict({"initial": {"preset": preset}})
+        assert scene.container.volume(scene.initial) == pytest.approx(INITIAL_VOLUME, rel=1e-12)
+    assert Scene.from_dict({}).container.volume(Scene.from_dict({}).initial) \
+        == pytest.approx(INITIAL_VOLUME, rel=1e-12)
+
+
+def test_building_a_scene_changes_neither_its_input_nor_the_defaults():
+    before = repr(DEFAULTS)
+    data = {"container": {"radius": 0.1}, "initial": {"preset": "flat", "volume": 1e-4}}
+    scene = Scene.from_dict(data)
+    assert data == {"container": {"radius": 0.1}, "initial": {"preset": "flat", "volume": 1e-4}}
+    Scene.from_dict({}).spec["container"]["radius"] = 5.0      # a copy, not DEFAULTS itself
+    scene.spec["material"] = "sand"
+    assert repr(DEFAULTS) == before
+
+
+def test_number_validator_refuses_bools_strings_and_overflow_and_says_the_range():
+    assert finite_number("f", 3) == 3.0 and finite_number("f", np.float32(0.5)) == 0.5
+    assert finite_number("f", np.int64(7), lo=3, hi=10, integer=True) == 7
+    assert finite_number("f", 64.0, integer=True) == 64
+    for bad in (True, np.bool_(False), "1", None, [1.0], NAN, INF, -INF, 10 ** 400):
+        with pytest.raises(SceneError, match=r"^f: must be "):
+            finite_number("f", bad)
+    with pytest.raises(SceneError, match=r"in \(0, 90\)"):
+        finite_number("f", 90, lo=0, hi=90, lo_open=True, hi_open=True)
+    with pytest.raises(SceneError, match=r"in \[0, 90\]"):
+        finite_number("f", -1, lo=0, hi=90)
+    assert vector2("c", (1, 2.5)) == (1.0, 2.5) and vector2("c", np.array([0.0, 1.0])) == (0, 1)
+    for bad in ("ab", 5, [0.1], [0.1, "x"], [True, 0.0], [NAN, 0.0], [0, 1, 2], {"x": 1}):
+        with pytest.raises(SceneError, match=r"^c: must be a pair"):
+            vector2("c", bad)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("angle_of_repose_deg", True), ("angle_of_repose_deg", "40"), ("friction_angle_deg", False),
+    ("bulk_density", "550"), ("viscosity", True), ("collapse_steps", True),
+    ("collapse_steps", "4"), ("local_passes", True), ("local_passes", 2.5), ("name", 5),
+    ("sources", "paper")])
+def test_material_refuses_booleans_and_strings(field, value):
+    with pytest.raises(SceneError) as err:
+        Material(**{field: value})
+    assert err.value.field == f"material.{field}"
+    with pytest.raises(SceneError) as err:
+        material_from({"preset": "sand", field: value})
+    assert err.value.field == f"material.{field}"
+
+
+def test_step_inputs_raise_value_error_not_type_error():
+    for bad in (5.0, None, "abc", (0, 0), (0, 0, 0, 1), [0, NAN, -1], [True, 0, -1],
+                np.array([0, 0, -1], dtype=bool), {0: 0, 1: 0, 2: -1}, (0, 0, 0), (0, 0, 1e-12)):
+        with pytest.raises(ValueError) as err:
+            gravity_vector(bad)
+        assert type(err.value) is ValueError and "gravity" in str(err.value)
+        with pytest.raises(ValueError):
+            unit_gravity(bad)
+    assert gravity_vector(np.array([0, 0, -2])) == (0.0, 0.0, -2.0)
+    assert unit_gravity((0, 3e300, -4e300)) == pytest.approx([0.0, 0.6, -0.8])
+    for bad in (5.0, (0, 0, 1), (0, 0, 0, 0), ("a", 0, 0, 1), (NAN, 0, 0, 1), (0, 0, 0, True)):
+        with pytest.raises(ValueError) as err:
+            orientation_quaternion(bad)
+        assert type(err.value) is ValueError and "orientation" in str(err.value)
+        with pytest.raises(ValueError):
+            gravity_from_quaternion(*(bad if isinstance(bad, tuple) else (bad,)))
+    assert gravity_from_quaternion((0, 0, 0, 2)) == pytest.approx([0, 0, -1])
+    for bad in (0, -1, NAN, INF, True, "0.1", None, [0.1]):
+        with pytest.raises(ValueError) as err:
+            time_step(bad)
+        assert type(err.value) is ValueError and "dt" in str(err.value)
+    assert time_step(np.float32(0.5)) == 0.5
+
+
+def test_simulator_step_refuses_a_scalar_gravity_or_a_short_quaternion():
+    sim = Simulator()
+    before = sim.heights.copy()
+    with pytest.raises(ValueError):
+        sim.step(gravity=5.0)
+    with pytest.raises(ValueError):
+        sim.step(orientation=(0, 0, 1))
+    assert np.array_equal(sim.heights, before) and sim.frame == 0
+
+
+def test_a_missing_config_file_names_where_it_looked(monkeypatch, tmp_path):
+    from gib_ros.core import config_files
+    monkeypatch.setattr(config_files, "config_dirs", lambda: [])
+    with pytest.raises(FileNotFoundError, match=r"\(no config directory found\)"):
+        config_files.config_path("nope.yaml")
+    monkeypatch.setattr(config_files, "config_dirs", lambda: [tmp_path])
+    with pytest.raises(FileNotFoundError, match=str(tmp_path)):
+        config_files.config_path("nope.yaml")
