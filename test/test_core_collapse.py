@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
+from gib_ros.core import Container, Simulator, gravity_from_quaternion, quaternion_from_tilt
 from gib_ros.core.local_collapse import LocalCollapse
 from gib_ros.core.scene import Scene
 from gib_ros.core.ts_collapse import TSCollapse
@@ -208,11 +208,9 @@ def test_reduction_drops_candidates_inside_the_cone_of_a_higher_one():
 
 def test_conventional_rule_sets_the_cells_taking_part_to_their_mean():
     dx = 0.01                                  # one row of two cells: each is the other's s1
-    scene = Scene.from_dict({"container": {"shape": "polygon", "vertices": [[-dx, -dx / 2], [dx, -dx / 2],
-                                                                            [dx, dx / 2], [-dx, dx / 2]]},
-                             "resolution": dx, "initial": {"preset": "none"}})
-    assert scene.container.shape == (1, 2)
-    rule = LocalCollapse(scene.container)
+    container = Container.build([[-dx, -dx / 2], [dx, -dx / 2], [dx, dx / 2], [-dx, dx / 2]], 0.05, dx)
+    assert container.shape == (1, 2)           # a Scene needs 3 cells across; a Container does not
+    rule = LocalCollapse(container)
     h = np.array([0.05, 0.0])                  # the inside cells, in scan order
     moved, changed = rule.relax(h, None, math.tan(math.radians(30.0)), 1)
     assert h[0] == pytest.approx(0.025) and h[1] == pytest.approx(0.025)

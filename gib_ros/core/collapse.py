@@ -20,13 +20,13 @@ adding a model is one module plus one line there.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
 from .errors import SceneError
+from .validate import choice, finite_number, mapping
 
 
 @dataclass(frozen=True)
@@ -53,32 +53,18 @@ class Option:
     def check(self, field_name: str, value):
         """The value, validated (SceneError naming ``field_name`` otherwise)."""
         if self.choices:
-            if value not in self.choices:
-                raise SceneError(field_name, f"must be one of {', '.join(self.choices)}, got {value!r}")
-            return value
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise SceneError(field_name, f"must be a number, got {value!r}")
-        v = float(value)
-        ok = math.isfinite(v) and (self.lo is None or v >= self.lo) and (self.hi is None or v <= self.hi)
-        if self.integer:
-            ok = ok and v == int(v)
-        if not ok:
-            kind = "a whole number" if self.integer else "a number"
-            raise SceneError(field_name, f"must be {kind} in [{self.lo}, {self.hi}], got {value!r}")
-        return int(v) if self.integer else v
+            return choice(field_name, value, self.choices)
+        return finite_number(field_name, value, lo=self.lo, hi=self.hi, integer=self.integer)
 
 
 def resolve_options(model_cls, material, given, prefix: str = "collapse_options") -> dict:
     """Every option of ``model_cls``: ``given`` (a mapping) validated, defaults filled in."""
-    if given is None:
-        given = {}
-    if not isinstance(given, dict):
-        raise SceneError(prefix, f"must be a mapping, got {type(given).__name__}")
     known = {o.name: o for o in model_cls.OPTIONS}
+    given = mapping(prefix, {} if given is None else given)
     unknown = set(given) - set(known)
     if unknown:
-        raise SceneError(prefix, f"unknown option(s) {sorted(unknown)} of the {model_cls.name!r} "
-                                 f"model; known: {sorted(known)}")
+        raise SceneError(prefix, f"unknown option(s) {sorted(map(str, unknown))} of the "
+                                 f"{model_cls.name!r} model; known: {sorted(known)}")
     return {name: opt.check(f"{prefix}.{name}", given[name]) if name in given
             else opt.default_for(material) for name, opt in known.items()}
 

@@ -1,28 +1,28 @@
-"""The GIB's material: angle of repose, bottom friction, density and the collapse knob.
+"""The GIB's material: angle of repose, bottom friction, density and viscosity (physics only).
 
 Presets live in ``config/materials.yaml`` (fried rice, dry rice, sand, sugar), each value
 with its source or marked as an estimate. Angles are degrees here (the interface) and
-radians in the ``*_rad`` / ``tan_*`` properties the physics uses.
-
-The progress knob (§III.B, Figs. 19 and 20): a collapse of the proposed model is spread
-over ``collapse_steps`` frames. The paper says the material (density, viscosity) sets it;
-we read that as ``collapse_steps = round(STEPS_PER_VISCOSITY * viscosity)`` with a
-relative viscosity (1 = a dry free-flowing grain), unless ``collapse_steps`` is given.
+radians in the ``*_rad`` / ``tan_*`` properties the physics uses. The collapse models'
+knobs are their own options (:mod:`gib_ros.core.collapse`); the relative viscosity sets
+the default of the proposed model's ``steps`` (§III.B, :func:`gib_ros.core.ts_collapse.steps_for`).
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 
 import yaml
 
 from .config_files import config_path
 from .errors import SceneError
-
-#: Frames per collapse of a material of relative viscosity 1 (§III.B reading, see above).
-STEPS_PER_VISCOSITY = 4.0
+from .validate import finite_number, mapping, short_repr
 
 DEFAULT_MATERIAL = "fried_rice"
+
+#: Largest relative viscosity accepted (a collapse of the proposed model then takes
+#: 4 * 25000 = 100000 frames by default, the most its ``steps`` option allows).
+MAX_VISCOSITY = 25_000.0
 
 
 @dataclass(frozen=True)
@@ -31,8 +31,8 @@ class Material:
 
     ``angle_of_repose_deg`` (0, 90): the steepest slope a pile keeps, against true
     horizontal. ``friction_angle_deg`` [0, 90): the bottom tilt past which the GIB slides.
-    ``viscosity`` > 0 (relative) sets ``collapse_steps`` >= 1, the frames a collapse of the
-    proposed model takes. ``local_passes`` >= 1: passes per frame of the conventional model.
+    ``viscosity`` (0, MAX_VISCOSITY] (relative, 1 = a dry free-flowing grain) sets how
+    slowly a collapse runs.
     """
 
     name: str = "custom"
@@ -40,37 +40,21 @@ class Material:
     friction_angle_deg: float = 18.0
     bulk_density: float = 550.0
     viscosity: float = 3.0
-    collapse_steps: int = 0          # 0: derive from viscosity
-    local_passes: int = 4
     sources: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
-        def number(key, lo, hi, lo_open=True, hi_open=True):
-            value = getattr(self, key)
-            try:
-                v = float(value)
-            except (TypeError, ValueError):
-                raise SceneError(f"material.{key}", f"must be a number, got {value!r}") from None
-            ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-            if not ok:
-                raise SceneError(f"material.{key}", f"must be in {'(' if lo_open else '['}{lo}, "
-                                                    f"{hi}{')' if hi_open else ']'}, got {value!r}")
-            object.__setattr__(self, key, v)
-
-        number("angle_of_repose_deg", 0.0, 90.0)
-        number("friction_angle_deg", 0.0, 90.0, lo_open=False)
-        number("bulk_density", 0.0, math.inf)
-        number("viscosity", 0.0, math.inf)
-        for key in ("collapse_steps", "local_passes"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) \
-                    or value < (0 if key == "collapse_steps" else 1) or value > 100_000:
-                raise SceneError(f"material.{key}", f"must be a whole number in "
-                                 f"[{0 if key == 'collapse_steps' else 1}, 100000], got {value!r}")
-            object.__setattr__(self, key, int(value))
-        if self.collapse_steps == 0:
-            object.__setattr__(self, "collapse_steps",
-                               max(1, int(round(STEPS_PER_VISCOSITY * self.viscosity))))
+        if not isinstance(self.name, str):
+            raise SceneError("material.name", f"must be a string, got {short_repr(self.name)}")
+        if not isinstance(self.sources, Mapping):
+            raise SceneError("material.sources", f"must be a mapping, got "
+                                                 f"{type(self.sources).__name__}")
+        for key, lo, hi, lo_open in (("angle_of_repose_deg", 0.0, 90.0, True),
+                                     ("friction_angle_deg", 0.0, 90.0, False),
+                                     ("bulk_density", 0.0, None, True),
+                                     ("viscosity", 0.0, MAX_VISCOSITY, True)):
+            object.__setattr__(self, key, finite_number(
+                f"material.{key}", getattr(self, key), lo=lo, hi=hi, lo_open=lo_open,
+                hi_open=key != "viscosity"))
 
     @property
     def repose_rad(self) -> float:
@@ -88,9 +72,7 @@ class Material:
         return math.tan(math.radians(self.friction_angle_deg))
 
     def with_overrides(self, **changes) -> "Material":
-        """A copy with some fields changed (validated); ``collapse_steps`` follows a new viscosity."""
-        if "viscosity" in changes and "collapse_steps" not in changes:
-            changes["collapse_steps"] = 0
+        """A copy with some fields changed (validated)."""
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
@@ -112,7 +94,8 @@ def load_material_presets(path=None) -> dict:
 
 
 def material_from(spec) -> Material:
-    """A Material from a preset name, a dict (optionally with ``preset`` to start from) or a Material."""
+    """A Material from a preset name, a mapping (optionally with ``preset`` to start from) or
+    a Material; SceneError naming ``material`` or ``material.<field>`` otherwise."""
     if isinstance(spec, Material):
         return spec
     presets = load_material_presets()
@@ -120,16 +103,17 @@ def material_from(spec) -> Material:
         spec = DEFAULT_MATERIAL
     if isinstance(spec, str):
         if spec not in presets:
-            raise SceneError("material", f"unknown preset {spec!r}; known: {', '.join(sorted(presets))}")
+            raise SceneError("material", f"unknown preset {spec!r}; known: "
+                                         f"{', '.join(sorted(presets))}")
         return presets[spec]
-    if isinstance(spec, dict):
-        spec = dict(spec)
-        base = spec.pop("preset", None)
+    if isinstance(spec, Mapping):
         known = set(Material.__dataclass_fields__)
-        unknown = set(spec) - known
-        if unknown:
-            raise SceneError("material", f"unknown field(s) {sorted(unknown)}; known: {sorted(known)}")
+        spec = dict(mapping("material", spec, known | {"preset"}))
+        base = spec.pop("preset", None)
         if base is not None:
+            if not isinstance(base, str):
+                raise SceneError("material.preset", f"must be a preset name, got "
+                                                    f"{short_repr(base)}")
             return material_from(base).with_overrides(**spec)
         return Material(**spec)
     raise SceneError("material", f"must be a preset name or a mapping, got {type(spec).__name__}")

@@ -21,12 +21,11 @@ Bad input (dt, gravity, orientation) raises ValueError before anything changes.
 """
 from __future__ import annotations
 
-import math
-
 from .collapse import FrameContext
 from .events import SpillEvent, StepResult
 from .gravity import gravity_from_quaternion, orient, unit_gravity
 from .manipulation_ts import pour_stage, slide_stage
+from .validate import time_step
 
 #: The default frame length (s): 60 frames a second.
 DEFAULT_DT = 1.0 / 60.0
@@ -34,16 +33,11 @@ DEFAULT_DT = 1.0 / 60.0
 
 def frame_inputs(gravity=None, dt=DEFAULT_DT, orientation=None):
     """(unit gravity or None, dt in s) from a step's inputs; ValueError for a bad one."""
+    dt = time_step(dt)
     if orientation is not None:
         if gravity is not None:
             raise ValueError("give gravity or orientation, not both")
-        gravity = gravity_from_quaternion(*orientation)
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
-    if not math.isfinite(dt) or dt <= 0.0:
-        raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
+        gravity = gravity_from_quaternion(orientation)
     return (None if gravity is None else unit_gravity(gravity)), dt
 
 

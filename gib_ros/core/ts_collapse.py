@@ -102,7 +102,7 @@ MAX_SURFACES_PER_FRAME = 2
 #: Frames per collapse of a material of relative viscosity 1 (§III.B reading: the paper says
 #: the material, density and viscosity, sets the number of steps; we read that as
 #: ``steps = round(STEPS_PER_VISCOSITY * viscosity)`` with a relative viscosity, 1 = a dry
-#: free-flowing grain).
+#: free-flowing grain). Figs. 19 and 20: the knob makes a collapse fast or slow.
 STEPS_PER_VISCOSITY = 4.0
 
 
