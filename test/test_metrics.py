@@ -33,9 +33,22 @@ def test_max_slope_of_a_ramp_and_of_empty_cells_on_a_tilted_bottom():
     ramp = np.tile(0.5 * x + 0.001, (8, 1))           # slope 0.5 along x
     m = np.ones((8, 8), dtype=bool)
     assert max_slope_deg(ramp, m, dx) == pytest.approx(math.degrees(math.atan(0.5)))
-    b = np.tile(-0.3 * x, (8, 1))
-    assert max_slope_deg(np.zeros((8, 8)), m, dx, b=b) == 0.0   # no material, no slope
-    assert max_slope_deg(ramp, m, dx, b=b) == pytest.approx(math.degrees(math.atan(0.2)))
+    tilt = math.atan(0.3)                              # the +x edge lowered: b = -0.3 x
+    g = (math.sin(tilt), 0.0, -math.cos(tilt))
+    assert max_slope_deg(np.zeros((8, 8)), m, dx, gravity=g) == 0.0   # no material, no slope
+    # the ramp's surface points rise 0.5 dx a cell in the container frame: against true
+    # horizontal that is the angle of (1, 0.5) tilted back by atan(0.3)
+    assert max_slope_deg(ramp, m, dx, gravity=g) == pytest.approx(
+        math.degrees(math.atan(0.5) - tilt))
+    # tipped 1 rad, the +x edge lowered: a layer at the low wall (last column) under a bare
+    # bottom steeper than any repose: only its own edge is a face (the bare pairs above it
+    # have nothing that could fall)
+    steep = (math.sin(1.0), 0.0, -math.cos(1.0))
+    berm = np.zeros((8, 8)); berm[:, 7] = 0.02
+    assert max_slope_deg(berm, m, dx, gravity=steep) == pytest.approx(
+        math.degrees(math.atan2(0.02, dx) - 1.0))
+    assert max_slope_deg(np.zeros((8, 8)) + 1e-3, m, dx, gravity=steep) == pytest.approx(
+        math.degrees(1.0))                               # a film on that bottom: 1 rad
     spike = np.zeros((8, 8)); spike[4, 4] = 0.01
     m2 = m.copy(); m2[4, 5] = False                   # a wall cell does not count
     assert max_slope_deg(spike, m2, dx) == pytest.approx(45.0)
@@ -107,7 +120,7 @@ def test_error_against_reference_of_the_default_scene(tmp_path):
     """The function resolution:auto calls: a finite error for the shipped default, zero-ish
     for a scene that starts as the reference's own settled state."""
     from gib_ros.core import Scene, Simulator
-    from gib_ros.eval.metrics import error_against_reference, reference_settled
+    from gib_ros.eval.metrics import error_against_reference
     d = {"resolution": 0.026}
     err = error_against_reference(d)
     assert 0.0 <= err < 2.0

@@ -94,7 +94,8 @@ def test_level_layer_on_a_gentle_tilt_stays_and_slides_past_the_friction_angle()
     assert ok
     assert (slid * X).sum() / slid.sum() > 0.05       # centroid moved downhill (+x), m
     assert abs(slid.sum() - h.sum()) <= 1e-12 * h.sum()
-    assert max_slope_deg(slid, g.mask, g.resolution, b=b) <= 35.0 + 0.5
+    assert max_slope_deg(slid, g.mask, g.resolution,
+                         gravity=(math.sin(tilt), 0.0, -math.cos(tilt))) <= 35.0 + 0.5
 
 
 def test_settled_spike_matches_the_analytic_cone(settled_spike):

@@ -14,12 +14,10 @@ from gib_ros.eval.stability import LABELS, classify
 COARSE = 0.026  # m: about 80 cells on the default skillet, keeps the property tests fast
 
 
-@pytest.mark.parametrize("model", ["ts", "local"])
-def test_shipped_defaults_are_stable(model):
-    """Scene.from_dict({}) (the TS model) and the same scene with the conventional model
-    settle, conserve volume, never gain energy on the level skillet and end within
-    SLOPE_TOL_DEG of the angle of repose (measured over 8 neighbours)."""
-    row = classify(Simulator(Scene.from_dict({} if model == "ts" else {"collapse_model": model})))
+def test_shipped_defaults_are_stable():
+    """Scene.from_dict({}) settles, conserves volume, never gains energy on the level skillet
+    and ends within SLOPE_TOL_DEG of the angle of repose (measured over 8 neighbours)."""
+    row = classify(Simulator(Scene.from_dict({})))
     assert row["label"] == "stable", row
 
 

@@ -139,11 +139,10 @@ def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
     run = settle_simulator(sim, gravity=g, dt=DT, max_frames=max_frames,
                            max_seconds=max_seconds, schedule=schedule)
     c = sim.container
-    b = None if g[0] == 0.0 else bottom_from_gravity(c, g)
     extra = {"symmetry": symmetry_error(sim.heights)} if name == "spike" else {}
     return {**extra, "model": model, "vertices": c.n_cells, "setting": setting, "scene": name,
             "error": shape_error(sim.heights, c, *ref),
-            "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution, b),
+            "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution, g),
             "settle_frames": run.frames, "settle_s": run.seconds,
             "steps_per_s": run.steps_per_s, "settled": run.settled,
             "spilled": sim.spilled, "resolution": c.resolution}
@@ -186,11 +185,10 @@ def run_accuracy(quick: bool = False, log=None) -> list[dict]:
         _, g = scene_gravity(name)
         for dx in [res[n] for n in ref_vertices] + ([ref_dx] if name == "spike" else []):
             hc, gc, itc, sc, okc = reference_run(name, dx)
-            b = None if g[0] == 0.0 else bottom_from_gravity(gc, g)
             rows.append({"model": "reference", "vertices": int(gc.mask.sum()),
                          "setting": round(dx * 1e3, 2), "scene": name,
                          "error": shape_error(hc, gc, *ref),
-                         "max_slope_deg": max_slope_deg(hc, gc.mask, gc.resolution, b),
+                         "max_slope_deg": max_slope_deg(hc, gc.mask, gc.resolution, g),
                          "settle_frames": itc, "settle_s": sc,
                          "steps_per_s": itc / sc if sc > 0 else float("inf"),
                          "settled": okc, "resolution": dx,

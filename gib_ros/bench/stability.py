@@ -65,7 +65,7 @@ def sweep_runs(model, quick=False):
 
 
 def run_stability(quick: bool = False, models=("ts", "local"), log=None,
-                  max_frames=1500) -> list[dict]:
+                  max_time_s=30.0) -> list[dict]:
     """Label every run of the sweep (sweep_runs) for each model. Rows: {"model", "factor",
     "value", "label", "flags", "frames", "settled", "max_slope_deg", "volume_drift",
     "pe_rise", "seconds", "vertices", "dt", "tilt_deg", "ramp_s"}."""
@@ -75,7 +75,7 @@ def run_stability(quick: bool = False, models=("ts", "local"), log=None,
         for factor, value, run in sweep_runs(model, quick):
             sim = Simulator(Scene.from_dict(scene_dict(model, run)))
             r = classify(sim, dt=run["dt"], tilt_deg=run["tilt_deg"], ramp_s=run["ramp_s"],
-                         max_frames=max_frames if not quick else min(max_frames, 400))
+                         max_time_s=max_time_s if not quick else min(max_time_s, 8.0))
             r.update({"model": model, "factor": factor, "value": value,
                       "vertices": sim.container.n_cells, "dt": run["dt"],
                       "tilt_deg": run["tilt_deg"], "ramp_s": run["ramp_s"]})

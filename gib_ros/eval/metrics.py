@@ -46,25 +46,37 @@ def shape_error(h, grid, h_ref, grid_ref) -> float:
     return float(diff.sum()) * g.resolution ** 2 / vol_ref
 
 
-def max_slope_deg(h, mask, dx, b=None, stencil=8) -> float:
-    """Steepest settled slope (deg): the largest atan(|z_i - z_j| / d_ij) over pairs of
-    neighbouring cells that are both inside mask and not both empty, z = h + b (b the bottom
-    elevation in m, None for a level container) and d_ij the distance of the cell centres.
-    stencil=8: the 4 axis neighbours (d = dx) and the 4 diagonals (d = dx sqrt 2); 16 adds
-    the knight moves (d = dx sqrt 5). Compare with the angle of repose. 0 for no pairs.
+def max_slope_deg(h, mask, dx, gravity=None, stencil=8) -> float:
+    """Steepest settled face (deg) against the current gravity: the largest angle to true
+    horizontal of the segment between the surface points of two neighbouring cells, over
+    pairs of cells inside ``mask`` whose upper point holds material (a bare bottom above a
+    pile has nothing that could fall, so it is no face).
+
+    ``h``: heights (rows, cols, m, row 0 at the smallest y); ``dx``: cell size (m);
+    ``gravity``: gravity in the container frame (any length; None: level). With u = -g/|g|
+    the surface point (x, y, h) of a cell lies at the true height u . (x, y, h), so a pair
+    at grid distance d with height step dh has the angle asin(|u . (d, dh)| / |(d, dh)|),
+    exact for any tilt (on a level container atan(|dh| / d)). stencil=8: the 4 axis
+    neighbours (d = dx) and the 4 diagonals (d = dx sqrt 2); 16 adds the knight moves
+    (d = dx sqrt 5). Compare with the angle of repose. 0 for no pairs.
     """
     h = np.asarray(h, dtype=float)
     mask = np.asarray(mask, dtype=bool)
-    z = h if b is None else h + np.asarray(b, dtype=float)
+    u = np.array([0.0, 0.0, 1.0]) if gravity is None else -np.asarray(gravity, dtype=float)
+    u = u / np.linalg.norm(u)
     ny, nx = h.shape
     best = 0.0
     for oy, ox, dist in stencil_offsets(stencil):
         a = (slice(0, ny - oy), slice(max(0, -ox), nx - max(0, ox)))
         c = (slice(oy, ny), slice(max(0, ox), nx - max(0, -ox)))
-        ok = mask[a] & mask[c] & ((h[a] > 0.0) | (h[c] > 0.0))
+        dh = h[c] - h[a]                                 # segment from a to c: (ox, oy) dx, dh
+        rise = u[0] * ox * dx + u[1] * oy * dx + u[2] * dh
+        upper_holds = np.where(rise >= 0.0, h[c], h[a]) > 0.0
+        ok = mask[a] & mask[c] & upper_holds
         if ok.any():
-            best = max(best, float(np.max(np.abs(z[a] - z[c])[ok])) / (dist * dx))
-    return math.degrees(math.atan(best))
+            sine = np.abs(rise[ok]) / np.sqrt((dist * dx) ** 2 + dh[ok] ** 2)
+            best = max(best, float(np.max(sine)))
+    return math.degrees(math.asin(min(1.0, best)))
 
 
 def volume_drift(volume, initial_volume, spilled=0.0) -> float:
@@ -231,7 +243,7 @@ def error_against_reference(scene, ref_resolution=None, gravity=(0.0, 0.0, -1.0)
     err = shape_error(sim.heights, c, hr, fine)
     if not details:
         return err
-    b = None if level else bottom_from_gravity(c, gravity)
-    return {"error": err, "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution, b),
+    return {"error": err, "max_slope_deg": max_slope_deg(sim.heights, c.mask, c.resolution,
+                                                         None if level else gravity),
             "settle_frames": run.frames, "settle_s": run.seconds, "settled": run.settled,
             "ref_resolution": dx_f, "ref_iterations": it}

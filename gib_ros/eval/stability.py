@@ -1,15 +1,17 @@
 """The stability classification of one run: which failure, if any, a simulator shows.
 
-:func:`classify` drives a simulator through a tilt that ramps up, is held and ramps back,
-then waits for it to settle, and labels the run with the first failure that applies:
+:func:`classify` drives a simulator through a tilt that ramps up, is held until it settles
+and ramps back, then waits for it to settle again, and labels the run with the first failure that applies:
 
 * ``non-finite`` : a height became NaN/inf or negative (below -1e-12 m) in some frame;
 * ``volume drift``: |volume + spilled - initial| / initial > VOLUME_TOL at some frame;
 * ``oscillation`` : on a level container (this and the previous frame level) the potential
   energy (metrics.potential_energy) rose by more than PE_TOL of its value between frames;
-* ``no settling`` : res.moved still True within the frame budget (K_QUIET quiet frames needed);
-* ``too steep``   : settled, but the steepest slope (metrics.max_slope_deg, 8 neighbours,
-  against true horizontal) exceeds the angle of repose by more than SLOPE_TOL_DEG;
+* ``no settling`` : res.moved still True within the budget, under the held tilt or after
+  the release (K_QUIET quiet frames needed);
+* ``too steep``   : settled, but the steepest face (metrics.max_slope_deg, 8 neighbours,
+  against the gravity it settled under: the held tilt, then level) exceeds the angle of
+  repose by more than SLOPE_TOL_DEG;
 * ``stable``      : none of these.
 
 The sweep around the shipped defaults that uses it is :mod:`gib_ros.bench.stability`.
@@ -26,7 +28,9 @@ from .metrics import max_slope_deg, potential_energy, volume_drift
 LABELS = ("stable", "non-finite", "volume drift", "oscillation", "no settling", "too steep")
 VOLUME_TOL = 1e-9          # relative
 PE_TOL = 1e-9              # relative rise of the potential energy between two level frames
-SLOPE_TOL_DEG = 5.0        # the avalanche angle is "some degrees" above the stop angle (notes)
+#: A settled face may stand this much (deg) above the angle of repose (grid round-off of an
+#: 8-neighbour measure; the physics allows none).
+SLOPE_TOL_DEG = 1.0
 K_QUIET = 3
 
 
@@ -36,52 +40,95 @@ def tilt_gravity(deg):
     return (math.sin(a), 0.0, -math.cos(a))
 
 
-def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, max_frames=1500, hold_s=0.5):
-    """Run sim through a tilt of tilt_deg (deg) about y that ramps up over ramp_s (s), is
-    held for hold_s (s) and ramps back to level over ramp_s, then stays level until it
-    settles or max_frames frames have run in all. Returns a row dict with "label" (module
-    docstring), "flags" (every failure seen), "frames", "settled", "max_slope_deg",
-    "volume_drift", "pe_rise" (largest relative rise on level frames), "seconds"."""
+def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_s=30.0,
+             max_frames=None):
+    """Run ``sim`` through a tilt and label the run (module docstring).
+
+    The tilt of ``tilt_deg`` (deg) about y ramps up over ``ramp_s`` (s) and is held for at
+    least ``hold_s`` (s) and until the simulator settles under it (the steepest face is
+    then measured against that gravity: ``held_slope_deg``); then it ramps back to level
+    over ``ramp_s`` and the run waits until the simulator settles again (``max_slope_deg``,
+    level). Frames of ``dt`` (s); at most ``max_time_s`` simulated seconds (or
+    ``max_frames``) in all. Returns a row dict with "label", "flags" (every failure seen),
+    "frames", "settled", "max_slope_deg", "held_slope_deg" (None without a tilt),
+    "held_settled", "settle_s" (simulated seconds from the release, or from the start
+    without a tilt, to the last frame that moved), "volume_drift", "pe_rise" (largest
+    relative rise on level frames), "seconds" (wall time)."""
     c, m = sim.container, sim.material
+    budget = max_frames if max_frames is not None else int(math.ceil(max_time_s / dt))
     n_ramp = max(1, int(round(ramp_s / dt))) if tilt_deg else 0
     n_hold = int(round(hold_s / dt)) if tilt_deg else 0
-    angles = ([tilt_deg * (i + 1) / n_ramp for i in range(n_ramp)] + [tilt_deg] * n_hold +
-              [tilt_deg * (n_ramp - 1 - i) / n_ramp for i in range(n_ramp)])
+    up = [tilt_deg * (i + 1) / n_ramp for i in range(n_ramp)]
+    down = [tilt_deg * (n_ramp - 1 - i) / n_ramp for i in range(n_ramp)]
     flags = set()
-    worst_drift, pe_rise, quiet, frames = 0.0, 0.0, 0, 0
+    worst_drift, pe_rise, frames = 0.0, 0.0, 0
     prev_pe = potential_energy(sim.heights, c.resolution, m.bulk_density)
     prev_level = True
     t0 = time.perf_counter()
-    while frames < max_frames:
-        a = angles[frames] if frames < len(angles) else 0.0
-        res = sim.step(gravity=tilt_gravity(a), dt=dt)
+
+    def frame(angle):
+        """One frame at ``angle``; False once a height is bad."""
+        nonlocal frames, worst_drift, pe_rise, prev_pe, prev_level
+        res = sim.step(gravity=tilt_gravity(angle), dt=dt)
         frames += 1
         h = sim.heights
         if not np.all(np.isfinite(h)) or float(h.min()) < -1e-12:
             flags.add("non-finite")
-            break
+            return None
         drift = abs(volume_drift(sim.volume, sim.initial_volume, sim.spilled))
         worst_drift = max(worst_drift, drift)
         if drift > VOLUME_TOL:
             flags.add("volume drift")
-        level = a == 0.0
+        level = angle == 0.0
         pe = potential_energy(h, c.resolution, m.bulk_density)
         if level and prev_level and pe > prev_pe * (1.0 + PE_TOL) + 1e-300:
             pe_rise = max(pe_rise, (pe - prev_pe) / max(prev_pe, 1e-300))
             flags.add("oscillation")
         prev_pe, prev_level = pe, level
-        if frames >= len(angles):
-            quiet = 0 if res.moved else quiet + 1
-            if quiet >= K_QUIET:
+        return res
+
+    def settle(angle, at_least=0):
+        """Frames at ``angle`` until K_QUIET quiet frames (after ``at_least`` frames);
+        returns (settled, frames up to the last that moved)."""
+        quiet, n, last_moved = 0, 0, 0
+        while frames < budget:
+            res = frame(angle)
+            if res is None:
+                return False, n
+            n += 1
+            if res.moved:
+                quiet, last_moved = 0, n
+            else:
+                quiet += 1
+            if n >= at_least and quiet >= K_QUIET:
+                return True, last_moved
+        return False, last_moved
+
+    def steepest(g):
+        return max_slope_deg(sim.heights, c.mask, c.resolution, g)
+
+    held_slope, held_settled, ok = None, None, True
+    for a in up:
+        if frames >= budget or frame(a) is None:
+            ok = False
+            break
+    if ok and tilt_deg:
+        held_settled, _ = settle(tilt_deg, at_least=n_hold)
+        if "non-finite" not in flags:
+            held_slope = steepest(tilt_gravity(tilt_deg))
+        for a in down:
+            if frames >= budget or frame(a) is None:
                 break
-    settled = quiet >= K_QUIET
-    slope = max_slope_deg(sim.heights, c.mask, c.resolution) if "non-finite" not in flags \
-        else float("nan")
-    if not settled and "non-finite" not in flags:
-        flags.add("no settling")
-    if settled and slope > m.angle_of_repose_deg + SLOPE_TOL_DEG + 1e-9:   # not round-off
-        flags.add("too steep")
+    settled, moving = settle(0.0) if "non-finite" not in flags else (False, 0)
+    slope = steepest(None) if "non-finite" not in flags else float("nan")
+    if "non-finite" not in flags:
+        if not settled or held_settled is False:
+            flags.add("no settling")
+        limit = m.angle_of_repose_deg + SLOPE_TOL_DEG + 1e-9        # not round-off
+        if (settled and slope > limit) or (held_settled and held_slope > limit):
+            flags.add("too steep")
     label = next((lab for lab in LABELS[1:] if lab in flags), "stable")
     return {"label": label, "flags": sorted(flags), "frames": frames, "settled": settled,
-            "max_slope_deg": slope, "volume_drift": worst_drift, "pe_rise": pe_rise,
+            "max_slope_deg": slope, "held_slope_deg": held_slope, "held_settled": held_settled,
+            "settle_s": moving * dt, "volume_drift": worst_drift, "pe_rise": pe_rise,
             "seconds": time.perf_counter() - t0}
