@@ -90,9 +90,14 @@ SURFACE_SHAPES = ("cone", "gaussian")
 #: rest are found again in the next frame. Bounds a frame's cost on a rough surface.
 MAX_DECISIONS_PER_FRAME = 4
 
-#: The reduction looks at the highest this-many candidates of a frame; lower ones are
-#: found again in the next frame, once the higher ones have collapsed.
+#: The reduction looks at about the highest this-many candidates of a frame (never part of
+#: a level: equal candidates are all taken or all left); lower ones are found again in the
+#: next frame, once the higher ones have collapsed.
 MAX_REDUCED_PER_FRAME = 48
+
+#: The most candidates the reduction takes in a frame however many share a level (its
+#: pairwise matrix has this many squared entries).
+MAX_REDUCED_CANDIDATES = 1024
 
 #: At most this many TS are built in one frame (a built TS may still be refused for lifting
 #: material, see :meth:`TSCollapse.lowers_energy`); the rest wait for the next frame.
@@ -162,6 +167,49 @@ def apply_surface(h: np.ndarray, delta: np.ndarray) -> float:
     h += pos
     np.maximum(h, 0.0, out=h)
     return taken
+
+
+def level_tolerance(z) -> float:
+    """Heights (m) closer than this count as one level (round-off of the potential)."""
+    return 1e-9 * max(1.0, float(np.max(np.abs(z)))) if len(z) else 1e-9
+
+
+def budget_cut(zs: np.ndarray, budget: int, tie: float) -> int:
+    """How many of the candidates ``zs`` (sorted high to low) a frame takes when it takes
+    about ``budget``: never part of a level (equal candidates are all taken or all left,
+    so a symmetric scene stays symmetric), at most MAX_REDUCED_CANDIDATES (then the cut
+    falls at the last level boundary before it, or none is taken: the avalanche has them)."""
+    if zs.size <= budget:
+        return int(zs.size)
+    whole = int(np.count_nonzero(zs >= zs[budget - 1] - tie))     # the budget's last level
+    if whole <= MAX_REDUCED_CANDIDATES:
+        return whole
+    steps = np.flatnonzero(zs[:-1] - zs[1:] > tie) + 1             # level boundaries
+    steps = steps[steps <= MAX_REDUCED_CANDIDATES]
+    return int(steps[-1]) if steps.size else 0
+
+
+def _levels(z, items, tie) -> list:
+    """``items`` (in the order of ``z``, high to low) split into runs of equal level."""
+    runs = []
+    for zi, item in zip(z, items):
+        if runs and runs[-1][0] - zi <= tie:
+            runs[-1][1].append(item)
+        else:
+            runs.append((zi, [item]))
+    return [r for _, r in runs]
+
+
+def _component(adjacent: np.ndarray, k: int) -> np.ndarray:
+    """Bool mask of the connected component of node ``k`` in the (small, symmetric)
+    adjacency matrix ``adjacent``."""
+    group = np.zeros(adjacent.shape[0], dtype=bool)
+    group[k] = True
+    while True:
+        grown = group | adjacent[group].any(axis=0)
+        if np.array_equal(grown, group):
+            return group
+        group = grown
 
 
 class TSCollapse:
@@ -241,14 +289,14 @@ class TSCollapse:
         idx, zs = idx[order], z[order]
         hs = h[idx]
         xs, ys = self.cells.x[idx], self.cells.y[idx]
-        tie = 1e-9 * max(1.0, float(np.max(np.abs(zs))))
-        if zs.size > MAX_REDUCED_PER_FRAME:   # the rest waits a frame
-            m = MAX_REDUCED_PER_FRAME
-            idx, zs, hs, xs, ys = idx[:m], zs[:m], hs[:m], xs[:m], ys[:m]
-        # the cone tests between all pairs, one small matrix (k <= MAX_REDUCED_PER_FRAME)
+        tie = level_tolerance(zs)
+        m = budget_cut(zs, MAX_REDUCED_PER_FRAME, tie)   # the rest waits a frame
+        idx, zs, hs, xs, ys = idx[:m], zs[:m], hs[:m], xs[:m], ys[:m]
+        # the cone tests between all pairs, one small matrix (k <= MAX_REDUCED_CANDIDATES)
         slope = np.hypot(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :]) * tan_repose
         level = np.abs(zs[:, None] - zs[None, :]) <= tie
-        covered = (zs[None, :] <= zs[:, None] - slope + tie) | (level & (slope <= hs[:, None]))
+        joins = level & (slope <= hs[:, None])          # a level candidate within reach
+        covered = (zs[None, :] <= zs[:, None] - slope + tie) | joins
         alive = np.ones(zs.size, dtype=bool)
         kept = []
         k = 0
@@ -256,18 +304,15 @@ class TSCollapse:
             k += int(alive[k:].argmax())                # the highest candidate still alive
             if not alive[k]:
                 break
-            group = covered[k] & alive & level[k]
-            group[k] = True
-            alive &= ~covered[k]
-            alive[k] = False
+            if limit is not None and len(kept) >= limit and zs[k] < kept[-1][2] - tie:
+                break                                   # the budget ends between two levels
+            group = _component(joins & alive[None, :] & alive[:, None], k)
+            for j in np.flatnonzero(group):
+                alive &= ~covered[j]
+            alive &= ~group
             n = int(np.count_nonzero(group))
-            if n == 1:
-                kept.append((float(xs[k]), float(ys[k]), float(zs[k]), float(hs[k])))
-            else:
-                kept.append((float(xs[group].sum()) / n, float(ys[group].sum()) / n, float(zs[k]),
-                             float(hs[group].sum()) / n))
-            if limit is not None and len(kept) >= limit:
-                break
+            kept.append((float(xs[group].sum()) / n, float(ys[group].sum()) / n, float(zs[k]),
+                         float(hs[group].sum()) / n))
         return kept
 
     # -- §III.E -------------------------------------------------------------------------
@@ -442,29 +487,34 @@ class TSCollapse:
         stable = cones[~unstable].max(axis=0) if (~unstable).any() else None
         events = []
         surfaces = 0
-        for k in np.nonzero(unstable)[0]:
-            x, y, z, h_apex = apexes[k]
-            ratio, v_gib, r, cone = float(ratios[k]), float(v_gibs[k]), rs[k], cones[k]
-            area = cone > 0.0
-            if busy is not None and (area & busy).any():
-                continue                 # overlaps a collapse in progress: wait for it
+        for level in _levels([apexes[k][2] for k in np.flatnonzero(unstable)],
+                             np.flatnonzero(unstable), level_tolerance(phi)):
             if surfaces >= MAX_SURFACES_PER_FRAME:
-                break
-            surfaces += 1
-            if self.surface_shape == "gaussian":
-                delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
-            else:
-                delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
-                if delta is None:
-                    continue
-            if b is None and not self.lowers_energy(h, b, delta):
-                continue                 # it would lift material: no collapse here
-            state.active.append(_ActiveCollapse(delta / self.steps, self.steps, area))
-            busy = area.copy() if busy is None else (busy | area)
-            events.append(CollapseEvent(
-                x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
-                volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
-                steps=self.steps, model=self.name))
+                break                    # the budget ends between two levels
+            areas = {k: cones[k] > 0.0 for k in level}
+            for k in level:
+                area = areas[k]
+                if busy is not None and (area & busy).any():
+                    continue             # overlaps a collapse in progress: wait for it
+                if any((area & areas[j]).any() for j in level if j != k):
+                    continue             # overlaps an equal one: neither goes first (symmetry)
+                surfaces += 1
+                x, y, z, h_apex = apexes[k]
+                ratio, v_gib, r = float(ratios[k]), float(v_gibs[k]), rs[k]
+                if self.surface_shape == "gaussian":
+                    delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
+                else:
+                    delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
+                    if delta is None:
+                        continue
+                if b is None and not self.lowers_energy(h, b, delta):
+                    continue             # it would lift material: no collapse here
+                state.active.append(_ActiveCollapse(delta / self.steps, self.steps, area))
+                busy = area.copy() if busy is None else (busy | area)
+                events.append(CollapseEvent(
+                    x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
+                    volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
+                    steps=self.steps, model=self.name))
         return events
 
     def _within(self, idx, radius, cells_mask):
