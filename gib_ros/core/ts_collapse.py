@@ -44,9 +44,11 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
      and 23 times the cone's: a second reason for the cone.
 
    Either surface is sampled on the cells inside the container, so walls stay closed.
-5. **Progress** (§III.B, Figs. 19, 20): the TS is applied in ``steps`` equal parts over as
-   many frames (the model's ``steps`` option, from the material's viscosity): the knob that makes a collapse fast or
-   slow. While a collapse runs, no other collapse whose area may overlap it starts (the
+5. **Progress** (§III.B, Figs. 19, 20): the TS is applied in equal parts over a number of
+   frames that the ``steps`` option sets (by default from the material's viscosity): the
+   knob that makes a collapse fast or slow. With ``pace: seconds`` (the default) a
+   collapse lasts steps / 60 s whatever the frame length, so its motion does not depend
+   on dt; ``pace: frames`` counts frames, as the paper does. While a collapse runs, no other collapse whose area may overlap it starts (the
    area is bounded by a disc of radius h_P / (tan theta - tan tilt) around P).
 
 Every application keeps the volume exact and heights >= 0: the negative part of a frame's
@@ -85,6 +87,14 @@ MIN_HEIGHT = 1e-9
 MIN_APEX_HEIGHT = 1e-4
 
 SURFACE_SHAPES = ("cone", "gaussian")
+
+#: How the ``steps`` of a collapse are counted: in frames of 1 / REFERENCE_RATE_HZ seconds
+#: whatever dt is ("seconds"), or in frames of whatever length ("frames", the paper).
+PACES = ("seconds", "frames")
+
+#: The frame rate (Hz) at which ``steps`` frames is the duration of a collapse with pace
+#: "seconds" (the node's default rate).
+REFERENCE_RATE_HZ = 60.0
 
 #: At most this many final candidates are judged (eq. 5) in one frame, highest first; the
 #: rest are found again in the next frame. Bounds a frame's cost on a rough surface.
@@ -229,6 +239,10 @@ class TSCollapse:
                choices=SURFACE_SHAPES),
         Option("ratio_tolerance", 0.01, "An area collapses when R < 1 - ratio_tolerance "
                "(§III.E).", lo=0.0, hi=0.5),
+        Option("pace", "seconds", "'seconds': a collapse lasts steps / 60 s whatever the frame "
+               "length (steps frames at 60 Hz, rounded to whole frames of the current dt); "
+               "'frames': it lasts steps frames (the paper's reading).",
+               choices=PACES),
     )
     progress_option = "steps"
 
@@ -237,6 +251,7 @@ class TSCollapse:
         self.container = container
         self.cells = container.cells
         self.steps = int(options.get("steps", 1 if material is None else steps_for(material)))
+        self.pace = options.get("pace", "seconds")
         self.surface_shape = options.get("surface", "cone")
         if self.surface_shape not in SURFACE_SHAPES:
             raise ValueError(f"surface must be one of {SURFACE_SHAPES}, got {self.surface_shape!r}")
@@ -439,7 +454,7 @@ class TSCollapse:
         :class:`gib_ros.core.collapse.FrameContext`; ``state``: the collapses in progress)."""
         b, tan_repose = frame.b, frame.tan_repose
         phi = h if b is None else h + b
-        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, state)
+        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, frame.dt, state)
         if not state.active:
             return CollapseOutput(events=events)
         if b is None:
@@ -457,7 +472,14 @@ class TSCollapse:
         moved = apply_surface(h, total) * self.container.cell_area
         return CollapseOutput(moved=moved, events=events, busy_area=state.busy_area())
 
-    def _start_collapses(self, h, phi, b, b_slope, tan_repose, state) -> list:
+    def frames_per_collapse(self, dt: float) -> int:
+        """Frames a collapse started now takes (§III.B): ``steps``, or with pace "seconds"
+        the whole frames of ``dt`` s closest to steps / REFERENCE_RATE_HZ seconds (>= 1)."""
+        if self.pace == "frames":
+            return self.steps
+        return max(1, int(round(self.steps / (REFERENCE_RATE_HZ * dt))))
+
+    def _start_collapses(self, h, phi, b, b_slope, tan_repose, dt, state) -> list:
         """§III.C-E in one frame: find, reduce and judge the candidates; every unstable area
         that does not overlap a collapse in progress gets its TS (§III.B) added to
         ``state``. Returns the events of the collapses started."""
@@ -487,6 +509,7 @@ class TSCollapse:
         stable = cones[~unstable].max(axis=0) if (~unstable).any() else None
         events = []
         surfaces = 0
+        frames = self.frames_per_collapse(dt)
         for level in _levels([apexes[k][2] for k in np.flatnonzero(unstable)],
                              np.flatnonzero(unstable), level_tolerance(phi)):
             if surfaces >= MAX_SURFACES_PER_FRAME:
@@ -509,12 +532,12 @@ class TSCollapse:
                         continue
                 if b is None and not self.lowers_energy(h, b, delta):
                     continue             # it would lift material: no collapse here
-                state.active.append(_ActiveCollapse(delta / self.steps, self.steps, area))
+                state.active.append(_ActiveCollapse(delta / frames, frames, area))
                 busy = area.copy() if busy is None else (busy | area)
                 events.append(CollapseEvent(
                     x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
                     volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
-                    steps=self.steps, model=self.name))
+                    steps=frames, model=self.name))
         return events
 
     def _within(self, idx, radius, cells_mask):
