@@ -33,6 +33,14 @@ PE_TOL = 1e-9              # relative rise of the potential energy between two l
 SLOPE_TOL_DEG = 1.0
 K_QUIET = 3
 
+#: The methods the checks and charts compare: name -> scene fields. "default" is the shipped
+#: default; "ts" and "local" are the paper's two models on their own (§III, §II.C).
+METHODS = {
+    "default": {},
+    "ts": {"collapse_model": "ts", "collapse_options": {"pace": "frames"}},
+    "local": {"collapse_model": "local"},
+}
+
 
 def tilt_gravity(deg):
     """Unit gravity in the container frame for a tilt of deg about the y axis (downhill +x)."""
@@ -51,8 +59,9 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     level). Frames of ``dt`` (s); at most ``max_time_s`` simulated seconds (or
     ``max_frames``) in all. Returns a row dict with "label", "flags" (every failure seen),
     "frames", "settled", "max_slope_deg", "held_slope_deg" (None without a tilt),
-    "held_settled", "settle_s" (simulated seconds from the release, or from the start
-    without a tilt, to the last frame that moved), "volume_drift", "pe_rise" (largest
+    "held_settled", "held_settle_s" (simulated seconds from the end of the ramp up to the
+    last frame that moved under the held tilt), "settle_s" (the same from the end of the
+    ramp back, or from the start without a tilt), "volume_drift", "pe_rise" (largest
     relative rise on level frames), "seconds" (wall time)."""
     c, m = sim.container, sim.material
     budget = max_frames if max_frames is not None else int(math.ceil(max_time_s / dt))
@@ -107,13 +116,13 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     def steepest(g):
         return max_slope_deg(sim.heights, c.mask, c.resolution, g)
 
-    held_slope, held_settled, ok = None, None, True
+    held_slope, held_settled, held_moving, ok = None, None, 0, True
     for a in up:
         if frames >= budget or frame(a) is None:
             ok = False
             break
     if ok and tilt_deg:
-        held_settled, _ = settle(tilt_deg, at_least=n_hold)
+        held_settled, held_moving = settle(tilt_deg, at_least=n_hold)
         if "non-finite" not in flags:
             held_slope = steepest(tilt_gravity(tilt_deg))
         for a in down:
@@ -130,5 +139,6 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     label = next((lab for lab in LABELS[1:] if lab in flags), "stable")
     return {"label": label, "flags": sorted(flags), "frames": frames, "settled": settled,
             "max_slope_deg": slope, "held_slope_deg": held_slope, "held_settled": held_settled,
+            "held_settle_s": held_moving * dt if tilt_deg else None,
             "settle_s": moving * dt, "volume_drift": worst_drift, "pe_rise": pe_rise,
             "seconds": time.perf_counter() - t0}

@@ -1,0 +1,126 @@
+"""The physics check: the rules the simulator keeps, over shapes, tilts, grids and dt.
+
+Run: ``python -m gib_ros.bench.physics [--quick] [--json]`` (or ``gib_bench --physics``).
+
+Every run drives one method (:data:`gib_ros.eval.stability.METHODS`) on one initial scene
+of the default skillet through a tilt that ramps up over 0.5 s, is held until the GIB
+settles, and ramps back (:func:`gib_ros.eval.stability.classify`), and checks:
+
+* no settled face steeper than the angle of repose + SLOPE_TOL_DEG against the gravity it
+  settled under (8-neighbour pairs; under the held tilt and back on the level);
+* every run settles (under the held tilt and after the release);
+* volume + spilled stays the initial volume (relative 1e-9); heights finite and >= 0;
+* on the level, the potential energy never rises.
+
+The grid: initial piles with flanks of 45, 70 and 89 deg, cylinders of aspect 0.3, 1 and
+3, a cliff, a notch, a random layer and a spike; tilts of 0 to 70 deg; 317 to 16,000
+vertices; dt 1/240 to 1/5 s (:func:`runs` lists the combinations).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..core import Scene, Simulator
+from ..eval import scenes
+from ..eval.stability import METHODS, SLOPE_TOL_DEG, classify
+from .accuracy import resolution_for_vertices
+
+#: The initial scenes: name -> (kind, parameter); see :func:`initial`.
+SCENES = {
+    "pile45": ("pile", 45.0), "pile70": ("pile", 70.0), "pile89": ("pile", 89.0),
+    "cylinder0.3": ("cylinder", 0.3), "cylinder1": ("cylinder", 1.0),
+    "cylinder3": ("cylinder", 3.0), "cliff": ("cliff", 0.03), "notch": ("notch", 0.03),
+    "noise": ("noise", 0.01), "spike": ("spike", None),
+}
+TILTS_DEG = (0.0, 25.0, 45.0, 70.0)
+VERTICES = (317, 1343, 4000, 16000)
+DTS = (1.0 / 240.0, 1.0 / 60.0, 1.0 / 5.0)
+VOLUME = 3e-4          # m^3 of the pile and spike presets
+CYLINDER_RADIUS = 0.03 # m
+
+
+def initial(name, container):
+    """The ``initial`` field of a scene dict for scene ``name`` on ``container``."""
+    kind, p = SCENES[name]
+    if kind == "pile":
+        return {"preset": "pile", "volume": VOLUME, "angle_deg": p}
+    if kind == "spike":
+        return {"preset": "spike", "volume": VOLUME}
+    if kind == "cylinder":
+        return {"heights": scenes.cylinder(container, CYLINDER_RADIUS, p)}
+    if kind == "cliff":
+        return {"heights": scenes.cliff(container, p)}
+    if kind == "notch":
+        return {"heights": scenes.notch(container, p, 4 * container.resolution)}
+    return {"heights": scenes.noise(container, p)}
+
+
+def runs(quick: bool = False):
+    """(vertices, scene, tilt_deg, dt) of every run: all scenes and tilts at 317 and 1,343
+    vertices and dt 1/60 s; every dt at 1,343 vertices (tilts 0 and 45); the finer grids at
+    tilts 0 and 45 for a few scenes. ``quick``: a handful."""
+    if quick:
+        return [(317, s, t, 1.0 / 60.0) for s in ("cylinder0.3", "cliff") for t in (0.0, 45.0)]
+    out = [(n, s, t, 1.0 / 60.0) for n in VERTICES[:2] for s in SCENES for t in TILTS_DEG]
+    out += [(1343, s, t, dt) for dt in DTS if dt != 1.0 / 60.0 for s in SCENES
+            for t in (0.0, 45.0)]
+    out += [(n, s, t, 1.0 / 60.0) for n in VERTICES[2:]
+            for s in ("pile89", "cylinder0.3", "cylinder3", "cliff", "noise") for t in (0.0, 45.0)]
+    return out
+
+
+def run_physics(method: str = "default", quick: bool = False, log=None) -> list:
+    """One row per run (:func:`runs`) of ``method``: the classify row plus "method",
+    "vertices", "scene", "tilt_deg", "dt"."""
+    say = log or (lambda *_: None)
+    rows = []
+    for n, name, tilt, dt in runs(quick):
+        dx = resolution_for_vertices(n)[0]
+        probe = Scene.from_dict({"resolution": dx, "initial": {"preset": "none"}}).container
+        sim = Simulator({**METHODS[method], "resolution": dx, "initial": initial(name, probe)})
+        r = classify(sim, dt=dt, tilt_deg=tilt)
+        r.update({"method": method, "vertices": sim.container.n_cells, "scene": name,
+                  "tilt_deg": tilt, "dt": dt})
+        rows.append(r)
+        say(f"{method:8s} {n:6d} {name:12s} tilt {tilt:4.0f} dt {dt:.4f}: {r['label']:11s} "
+            f"held {r['held_slope_deg'] or 0:5.1f} level {r['max_slope_deg']:5.1f} deg, "
+            f"settled in {r['settle_s']:.2f} s, {r['seconds']:.1f} s wall")
+    return rows
+
+
+def summary(rows) -> dict:
+    """Counts of labels and the worst figures over ``rows``."""
+    labels = {}
+    for r in rows:
+        labels[r["label"]] = labels.get(r["label"], 0) + 1
+    held = [r["held_slope_deg"] for r in rows if r["held_slope_deg"] is not None]
+    return {"runs": len(rows), "labels": labels,
+            "steepest_level_deg": max(r["max_slope_deg"] for r in rows),
+            "steepest_held_deg": max(held) if held else None,
+            "worst_volume_drift": max(r["volume_drift"] for r in rows),
+            "slowest_settle_s": max(r["settle_s"] for r in rows),
+            "slope_tolerance_deg": SLOPE_TOL_DEG}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="gib_ros.bench.physics",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a handful of runs")
+    parser.add_argument("--json", action="store_true", help="rows and summary as JSON on stdout")
+    parser.add_argument("--method", default="default", choices=sorted(METHODS))
+    args = parser.parse_args(argv)
+    log = (lambda s: print(s, file=sys.stderr, flush=True))
+    rows = run_physics(args.method, args.quick, log=log)
+    out = {"summary": summary(rows), "rows": rows}
+    if args.json:
+        json.dump(out, sys.stdout, indent=1, default=float)
+        sys.stdout.write("\n")
+    else:
+        print(json.dumps(out["summary"], indent=1))
+    return 0 if set(out["summary"]["labels"]) <= {"stable"} else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
