@@ -69,6 +69,15 @@ def test_settle_conserves_volume_and_leaves_no_steep_slope(h, angle):
         assert max_slope_deg(hs, m, 0.01) <= angle + 0.5
 
 
+def test_settle_converges_on_denormal_heights():
+    """All heights 5e-324 m: tol * total underflows to 0, and a step that moves nothing
+    still counts as converged (a hypothesis seed once found this)."""
+    m = np.ones((6, 6), dtype=bool)
+    h = np.full((6, 6), 5e-324)
+    hs, it, ok = settle(h, m, 0.01, 30.0, tol=1e-12, max_iter=50)
+    assert ok and it == 1 and np.array_equal(hs, h)
+
+
 def test_jacobi_update_has_no_scan_order_bias():
     """Mirroring the input mirrors the output (to rounding): no in-place sweep direction."""
     rng = np.random.default_rng(3)

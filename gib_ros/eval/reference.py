@@ -206,8 +206,8 @@ def settle(h, mask, dx, angle_deg, b=None, tol=1e-7, max_iter=100_000, stencil=1
             new[r] = np.minimum(new[r], wall_height)
         moved = float(np.abs(new - old).sum())
         cur[win] = new
-        if moved < tol * total:
-            return cur, it, True
+        if moved <= tol * total:               # <=: a step that moves nothing has converged,
+            return cur, it, True               # even where tol * total underflows to 0
     return cur, max_iter, False
 
 
