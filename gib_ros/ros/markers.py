@@ -1,0 +1,201 @@
+"""RViz2 / Foxglove view of the simulator: visualization_msgs/MarkerArray builders.
+
+Pure functions of plain arrays (no node, no core object): the height field (rows, cols) in m
+with row 0 = smallest y and column 0 = smallest x (the layout of gib/height_field, §II.A of
+the paper: f(x, y) on a square grid), the grid origin (x, y of the centre of cell [0, 0], m),
+the cell size (m), the mask of inside cells, the container polygon and its wall height.
+
+Two markers, with stable namespaces and ids so that RViz replaces them in place:
+
+* ``gib/surface`` id 0, TRIANGLE_LIST: the rice surface. Its vertices are the centres of the
+  cells that hold material (h > 0) at their height, plus the *rim*: the empty inside cells
+  next to them (8-neighbourhood) at z = 0, so the surface comes down to the bottom. Each grid
+  square between four vertices is two triangles (diagonal from its lower-left to its upper-
+  right corner); a square with only three vertices (at the container's edge, at the rim) is
+  the one triangle of those three; a triangle is drawn only if one of its corners holds
+  material. Counter-clockwise seen from +z (normals up). Per-vertex colours by height on a
+  fixed scale, 0 to the wall height (:func:`height_colors`), so a colour means the same
+  height in every frame. An empty field sends this marker with action DELETE.
+* ``gib/rim`` id 0, LINE_STRIP: the container's rim, the polygon at the wall height, closed
+  (the first vertex repeated at the end).
+
+Both are in ``frame_id`` (the container frame of gib/height_field, z along the walls) with
+an identity pose. Every float field is given a Python float: in these rosidl wheels an int
+in a float64 field serializes as a denormal.
+"""
+import numpy as np
+
+NS_SURFACE = 'gib/surface'
+NS_RIM = 'gib/rim'
+MARKER_ID = 0
+#: Line width of the rim, m.
+RIM_LINE_WIDTH = 0.003
+#: RGBA of the rim line.
+RIM_COLOR = (0.25, 0.25, 0.28, 1.0)
+#: Colour ramp of the surface: (fraction of the wall height, r, g, b); linear between stops,
+#: clamped outside [0, 1]. Dark toasted brown at the bottom to pale rice at the rim height.
+HEIGHT_RAMP = ((0.0, 0.42, 0.25, 0.10),
+               (0.5, 0.86, 0.62, 0.28),
+               (1.0, 1.00, 0.97, 0.86))
+
+# Corners of the grid square whose lower-left cell is (r, c), as (drow, dcol):
+# a = (0, 0), b = (0, 1), c = (1, 1), d = (1, 0); x grows with the column, y with the row.
+_A, _B, _C, _D = (0, 0), (0, 1), (1, 1), (1, 0)
+# The triangles of a square, counter-clockwise seen from +z, and the corner that must be
+# missing for the triangle to stand in for the square (None: drawn whenever its 3 corners
+# are there). Four corners: abc + acd; d missing: abc; b missing: acd; a: bcd; c: abd.
+_TRIANGLES = (((_A, _B, _C), None), ((_A, _C, _D), None),
+              ((_B, _C, _D), _A), ((_A, _B, _D), _C))
+
+
+def _dilate8(a):
+    """a or any of its 8 neighbours (bool, same shape)."""
+    p = np.pad(a, 1)
+    out = np.zeros_like(a)
+    rows, cols = a.shape
+    for dr in (0, 1, 2):
+        for dc in (0, 1, 2):
+            out |= p[dr:dr + rows, dc:dc + cols]
+    return out
+
+
+def _cells(heights, mask):
+    """(h, inside, full): float heights (0 where not inside), inside and holding cells."""
+    h = np.asarray(heights, dtype=float)
+    if h.ndim != 2:
+        raise ValueError('heights must be a (rows, cols) array, got shape %s' % (h.shape,))
+    inside = np.isfinite(h)
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != h.shape:
+            raise ValueError('mask must have the shape of heights %s, got %s'
+                             % (h.shape, m.shape))
+        inside &= m
+    h = np.where(inside, h, 0.0)
+    return h, inside, inside & (h > 0.0)
+
+
+def surface_triangles(heights, mask=None):
+    """Triangles of the surface mesh: int array (T, 3, 2) of (row, col) corners, each
+    triangle counter-clockwise seen from +z.
+
+    ``heights`` (rows, cols) m, NaN = outside; ``mask`` (rows, cols) bool of inside cells
+    (None: the finite cells). See the module docstring for which triangles are drawn.
+    """
+    h, inside, full = _cells(heights, mask)
+    vertex = full | (inside & _dilate8(full))
+    rows, cols = h.shape
+    found = []
+    if rows >= 2 and cols >= 2:
+        r0, c0 = np.mgrid[0:rows - 1, 0:cols - 1]
+
+        def corner(a, off):
+            return a[off[0]:off[0] + rows - 1, off[1]:off[1] + cols - 1]
+
+        for tri, missing in _TRIANGLES:
+            ok = corner(vertex, tri[0]) & corner(vertex, tri[1]) & corner(vertex, tri[2])
+            if missing is not None:
+                ok &= ~corner(vertex, missing)
+            ok &= corner(full, tri[0]) | corner(full, tri[1]) | corner(full, tri[2])
+            rr, cc = r0[ok], c0[ok]
+            found.append(np.stack([np.stack([rr + dr, cc + dc], axis=-1) for dr, dc in tri],
+                                  axis=1))
+    if not found:
+        return np.zeros((0, 3, 2), dtype=int)
+    return np.concatenate(found, axis=0).astype(int)
+
+
+def surface_triangle_count(heights, mask=None):
+    """How many triangles the ``gib/surface`` marker of this field has (0: it is deleted)."""
+    return int(len(surface_triangles(heights, mask)))
+
+
+def surface_mesh(heights, origin, resolution, mask=None):
+    """Vertex positions of the surface: float array (3 T, 3) of x, y, z in m, three per
+    triangle (TRIANGLE_LIST order). x = origin_x + col * resolution, y = origin_y + row *
+    resolution, z = the cell's height (0 for the rim)."""
+    h, _, _ = _cells(heights, mask)
+    tri = surface_triangles(heights, mask).reshape(-1, 2)
+    r, c = tri[:, 0], tri[:, 1]
+    return np.column_stack([float(origin[0]) + c * float(resolution),
+                            float(origin[1]) + r * float(resolution), h[r, c]])
+
+
+def height_colors(z, wall_height):
+    """RGBA (N, 4) in [0, 1] for heights ``z`` (m) on the fixed ramp HEIGHT_RAMP, 0 to
+    ``wall_height``; alpha 1."""
+    stops = np.array(HEIGHT_RAMP, dtype=float)
+    t = np.clip(np.asarray(z, dtype=float) / float(wall_height), 0.0, 1.0)
+    rgb = [np.interp(t, stops[:, 0], stops[:, k]) for k in (1, 2, 3)]
+    return np.column_stack(rgb + [np.ones_like(t)])
+
+
+def _header(marker, frame_id, stamp):
+    marker.header.frame_id = frame_id
+    if stamp is not None:
+        marker.header.stamp = stamp
+    o = marker.pose.orientation
+    o.x, o.y, o.z, o.w = 0.0, 0.0, 0.0, 1.0
+
+
+def surface_marker(heights, origin, resolution, wall_height, *, mask=None,
+                   frame_id='container', stamp=None):
+    """visualization_msgs/Marker ``gib/surface`` (TRIANGLE_LIST, or DELETE when nothing in
+    the field holds material). ``stamp``: a builtin_interfaces/Time or None."""
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker
+    m = Marker()
+    _header(m, frame_id, stamp)
+    m.ns, m.id = NS_SURFACE, MARKER_ID
+    m.type = Marker.TRIANGLE_LIST
+    pts = surface_mesh(heights, origin, resolution, mask)
+    if len(pts) == 0:
+        m.action = Marker.DELETE
+        return m
+    m.action = Marker.ADD
+    m.scale.x, m.scale.y, m.scale.z = 1.0, 1.0, 1.0
+    m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 1.0, 1.0, 1.0
+    m.points = [Point(x=x, y=y, z=z) for x, y, z in pts.tolist()]
+    m.colors = [ColorRGBA(r=r, g=g, b=b, a=a)
+                for r, g, b, a in height_colors(pts[:, 2], wall_height).tolist()]
+    return m
+
+
+def rim_marker(polygon, wall_height, *, frame_id='container', stamp=None):
+    """visualization_msgs/Marker ``gib/rim``: LINE_STRIP of the polygon (N x 2, m) at
+    z = wall_height (m), closed."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker
+    v = np.asarray(polygon, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+        raise ValueError('polygon must be a list of at least 3 [x, y] pairs, got shape %s'
+                         % (v.shape,))
+    m = Marker()
+    _header(m, frame_id, stamp)
+    m.ns, m.id = NS_RIM, MARKER_ID
+    m.type, m.action = Marker.LINE_STRIP, Marker.ADD
+    m.scale.x = float(RIM_LINE_WIDTH)
+    m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in RIM_COLOR)
+    z = float(wall_height)
+    m.points = [Point(x=x, y=y, z=z) for x, y in np.vstack([v, v[:1]]).tolist()]
+    return m
+
+
+def marker_array(heights, origin, resolution, polygon, wall_height, *, mask=None,
+                 frame_id='container', stamp=None):
+    """visualization_msgs/MarkerArray [surface, rim] of one height field (see the module
+    docstring); published on gib/markers."""
+    from visualization_msgs.msg import MarkerArray
+    return MarkerArray(markers=[
+        surface_marker(heights, origin, resolution, wall_height, mask=mask,
+                       frame_id=frame_id, stamp=stamp),
+        rim_marker(polygon, wall_height, frame_id=frame_id, stamp=stamp)])
+
+
+def marker_array_from_grid_info(heights, info, *, stamp=None):
+    """The same from a gib/grid_info dict (``origin``, ``resolution``, ``polygon``,
+    ``wall_height``, ``frame_id``) and a gib/height_field array (NaN outside): what a
+    subscriber needs to draw the markers itself, e.g. from a recording."""
+    return marker_array(heights, info['origin'], info['resolution'], info['polygon'],
+                        info['wall_height'], frame_id=info['frame_id'], stamp=stamp)

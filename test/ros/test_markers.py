@@ -1,0 +1,188 @@
+"""gib/markers builders: the surface mesh follows the field, the rim follows the polygon, and
+the messages survive serialization with every float intact."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from gib_ros.core import Simulator
+from gib_ros.ros import convert, markers
+
+pytest.importorskip('visualization_msgs')
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+
+def _brute_force_triangles(heights, mask):
+    """The drawing rule written out square by square (an independent oracle)."""
+    h = np.where(mask, heights, 0.0)
+    full = mask & (h > 0)
+    rows, cols = h.shape
+
+    def near_full(r, c):
+        return any(full[rr, cc] for rr in range(max(0, r - 1), min(rows, r + 2))
+                   for cc in range(max(0, c - 1), min(cols, c + 2)))
+
+    vertex = {(r, c) for r in range(rows) for c in range(cols)
+              if mask[r, c] and (full[r, c] or near_full(r, c))}
+    tris = set()
+    for r in range(rows - 1):
+        for c in range(cols - 1):
+            a, b, cc, d = (r, c), (r, c + 1), (r + 1, c + 1), (r + 1, c)
+            there = [p for p in (a, b, cc, d) if p in vertex]
+            if len(there) == 4:
+                cand = [(a, b, cc), (a, cc, d)]
+            elif len(there) == 3:
+                cand = [tuple(there)]
+            else:
+                cand = []
+            for t in cand:
+                if any(full[p] for p in t):
+                    tris.add(frozenset(t))
+    return tris
+
+
+def _signed_area(tri, res=1.0):
+    (r0, c0), (r1, c1), (r2, c2) = tri
+    return 0.5 * ((c1 - c0) * (r2 - r0) - (c2 - c0) * (r1 - r0)) * res * res
+
+
+def test_one_heap_cell_makes_a_pyramid_down_to_the_bottom():
+    h = np.zeros((5, 5))
+    h[2, 2] = 0.01
+    tris = markers.surface_triangles(h)
+    # the 3 x 3 block around it: 4 squares, 8 triangles of which 6 touch the heap cell (the
+    # other 2 would lie flat on the bottom)
+    assert markers.surface_triangle_count(h) == 6 == len(tris)
+    assert all((2, 2) in map(tuple, t) for t in tris)
+    pts = markers.surface_mesh(h, (0.0, 0.0), 1.0)
+    z = pts[:, 2]
+    assert set(np.round(z, 12)) == {0.0, 0.01}          # rim cells sit on the bottom
+    top = pts[z > 0]
+    assert np.allclose(top[:, :2], [2.0, 2.0])            # x = col, y = row
+    assert np.all(np.abs(pts[:, :2] - 2.0) <= 1.0)
+
+
+def test_full_rectangle_is_two_triangles_per_square():
+    h = np.full((4, 7), 0.02)
+    assert markers.surface_triangle_count(h) == 2 * 3 * 6
+
+
+def test_three_inside_corners_make_one_triangle():
+    h = np.array([[0.01, 0.01], [0.01, np.nan]])         # upper right outside
+    tris = markers.surface_triangles(h)
+    assert len(tris) == 1
+    assert {tuple(p) for p in tris[0]} == {(0, 0), (0, 1), (1, 0)}
+    assert _signed_area(tris[0]) > 0
+
+
+def test_empty_field_deletes_the_surface_and_keeps_the_rim():
+    sim = Simulator({'initial': {'preset': 'none'}})
+    c = sim.container
+    h = convert.height_field_array(sim)
+    assert markers.surface_triangle_count(h) == 0
+    ma = markers.marker_array(h, c.origin, c.resolution, c.vertices, c.wall_height)
+    surface, rim = ma.markers
+    assert (surface.ns, surface.id, surface.action) == (markers.NS_SURFACE, 0, Marker.DELETE)
+    assert (rim.ns, rim.id, rim.action) == (markers.NS_RIM, 0, Marker.ADD)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 7), st.integers(1, 7)),
+              elements=st.sampled_from([0.0, 0.0, 0.003, 0.02, np.nan])))
+def test_mesh_matches_the_rule_square_by_square(h):
+    mask = np.isfinite(h)
+    tris = markers.surface_triangles(h)
+    got = {frozenset(map(tuple, t)) for t in tris}
+    assert len(got) == len(tris)                          # no triangle twice
+    assert got == _brute_force_triangles(np.nan_to_num(h), mask)
+    full = mask & (np.nan_to_num(h) > 0)
+    for t in tris:
+        assert _signed_area(t) == pytest.approx(0.5)      # counter-clockwise from +z
+        assert all(mask[r, c] for r, c in t)              # only inside cells
+        assert any(full[r, c] for r, c in t)              # each touches the material
+
+
+def test_default_scene_surface_follows_the_field():
+    sim = Simulator({})
+    c = sim.container
+    h = convert.height_field_array(sim)
+    m = markers.surface_marker(h, c.origin, c.resolution, c.wall_height, frame_id='pan')
+    assert m.type == Marker.TRIANGLE_LIST and m.action == Marker.ADD
+    assert m.header.frame_id == 'pan'
+    n = markers.surface_triangle_count(h)
+    assert n > 0 and len(m.points) == 3 * n == len(m.colors)
+    pts = np.array([(p.x, p.y, p.z) for p in m.points])
+    col = np.array([(k.r, k.g, k.b, k.a) for k in m.colors])
+    # every vertex is a cell centre at that cell's height
+    cols = np.rint((pts[:, 0] - c.origin[0]) / c.resolution).astype(int)
+    rows = np.rint((pts[:, 1] - c.origin[1]) / c.resolution).astype(int)
+    assert np.all(c.mask[rows, cols])
+    assert np.allclose(pts[:, 2], sim.heights[rows, cols])
+    # every cell with material is drawn
+    assert {(r, cc) for r, cc in zip(rows, cols)} >= set(zip(*np.nonzero(sim.heights > 0)))
+    # colours: a fixed ramp, brighter with height, the same height the same colour
+    assert np.allclose(col, markers.height_colors(pts[:, 2], c.wall_height), atol=1e-6)
+    order = np.argsort(pts[:, 2], kind='stable')
+    assert np.all(np.diff(col[order, :3], axis=0) >= -1e-6)
+    assert col[order[-1], 0] > col[order[0], 0]
+    lo, hi = markers.HEIGHT_RAMP[0], markers.HEIGHT_RAMP[-1]
+    assert np.allclose(markers.height_colors([0.0, c.wall_height, 9.0], c.wall_height)[:, :3],
+                       [lo[1:], hi[1:], hi[1:]])
+
+
+def test_rim_is_the_closed_polygon_at_the_wall_height():
+    sim = Simulator({'container': {'shape': 'polygon',
+                                   'vertices': [[-0.1, -0.05], [0.1, -0.05], [0.1, 0.05],
+                                                [-0.1, 0.05]]},
+                     'wall_height': 0.04})
+    c = sim.container
+    m = markers.rim_marker(c.vertices, c.wall_height, frame_id='pan')
+    assert m.type == Marker.LINE_STRIP and m.scale.x == markers.RIM_LINE_WIDTH
+    pts = np.array([(p.x, p.y, p.z) for p in m.points])
+    assert len(pts) == len(c.vertices) + 1
+    assert np.allclose(pts[:-1, :2], c.vertices) and np.allclose(pts[-1], pts[0])
+    assert np.all(pts[:, 2] == 0.04)
+    with pytest.raises(ValueError, match='polygon'):
+        markers.rim_marker([[0.0, 0.0], [1.0, 0.0]], 0.04)
+
+
+def test_serialize_round_trip_keeps_every_float():
+    sim = Simulator({})
+    c = sim.container
+    h = convert.height_field_array(sim)
+    ma = markers.marker_array(h, c.origin, c.resolution, c.vertices, c.wall_height,
+                              frame_id='pan')
+    back = deserialize_message(serialize_message(ma), MarkerArray)
+    assert [(m.ns, m.id, m.type, m.action) for m in back.markers] == \
+        [(m.ns, m.id, m.type, m.action) for m in ma.markers]
+    for a, b in zip(ma.markers, back.markers):
+        assert [(p.x, p.y, p.z) for p in a.points] == [(p.x, p.y, p.z) for p in b.points]
+        assert b.pose.orientation.w == 1.0 and b.header.frame_id == 'pan'
+    assert back.markers[0].scale.x == 1.0 and back.markers[1].scale.x == markers.RIM_LINE_WIDTH
+
+
+def test_integer_inputs_do_not_turn_into_denormals():
+    h = np.zeros((3, 3), dtype=np.int64)
+    h[1, 1] = 1
+    ma = markers.marker_array(h, (1, 2), 1, [[0, 0], [2, 0], [2, 2], [0, 2]], 3,
+                              frame_id='f')
+    back = deserialize_message(serialize_message(ma), MarkerArray)
+    surface, rim = back.markers
+    xs = sorted({p.x for p in surface.points})
+    assert xs == [1.0, 2.0, 3.0]
+    assert max(p.z for p in surface.points) == 1.0
+    assert {p.z for p in rim.points} == {3.0}
+    assert rim.points[1].x == 2.0
+
+
+def test_from_grid_info_matches_the_array_call():
+    sim = Simulator({})
+    c = sim.container
+    h = convert.height_field_array(sim)
+    info = convert.grid_info_dict(sim, 'pan')
+    a = markers.marker_array_from_grid_info(h, info)
+    b = markers.marker_array(h, c.origin, c.resolution, c.vertices, c.wall_height,
+                             mask=c.mask, frame_id='pan')
+    assert serialize_message(a) == serialize_message(b)
