@@ -17,6 +17,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config',
          sorted(glob('config/*.yaml') + glob('config/*.txt'))),
+        ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=['numpy', 'pyyaml'],
     extras_require={
@@ -26,6 +27,10 @@ setup(
             'ros-sensor-msgs',
             'ros-rmw-fastrtps-cpp',
             'ros-std-srvs',
+            'ros-visualization-msgs',
+            'ros-diagnostic-msgs',
+            'mcap',
+            'mcap-ros2-support',
             'matplotlib',
         ],
         'test': [
@@ -34,6 +39,7 @@ setup(
             'hypothesis',
             'matplotlib',
             'setuptools',
+            'rosbags',
         ],
     },
     zip_safe=True,
@@ -43,6 +49,8 @@ setup(
             'wiimote_bridge = gib_ros.ros.wiimote_bridge:main',
             'gib_demo = gib_ros.ros.demo:main',
             'gib_bench = gib_ros.bench.cli:main',
+            'gib_record = gib_ros.ros.record:record_main',
+            'gib_replay = gib_ros.ros.record:replay_main',
         ],
     },
 )
