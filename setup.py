@@ -18,7 +18,7 @@ setup(
         ('share/' + PACKAGE + '/config',
          sorted(glob('config/*.yaml') + glob('config/*.txt'))),
     ],
-    install_requires=['numpy', 'pyyaml'],
+    install_requires=['numpy', 'numba', 'pyyaml'],
     extras_require={
         'ros': [
             'ros-rclpy==9.1.2',
