@@ -1,0 +1,651 @@
+"""The avalanche stage: no face stays steeper than the angle of repose (issue 8).
+
+Why. The paper's collapse models work on whole areas: the §III TS collapse judges a cone
+candidate by its volume (eqs. 4, 5: V_GIB / V_p < 1) and then applies a scaled Gaussian TS
+(§III.B); the §II.C rule only moves material away from the container centre. Neither looks at
+the slope between two neighbouring cells, so both can leave faces far steeper than repose: the
+rim of a squat cylinder, a cliff, a berm left after a tilt. This stage fixes that locally:
+wherever a neighbour pair is steeper than the angle of repose theta against the *current*
+gravity, material passes downhill until it is not. It belongs to the slope-flow / thermal
+erosion family of height-field methods (Musgrave, Kolb & Mace 1989, "The synthesis and
+rendering of eroded fractal terrains", thermal weathering; Kim, Pavlov & Johnson 2019,
+arXiv:1908.02745, granular slope flow), as does the slow reference solver
+(:mod:`gib_ros.core.reference`); this one is paced in physical time and compiled.
+
+Units: heights h (m) on the container's inside cells (a cell vector, see
+:class:`gib_ros.core.container.CellVectors`), cell size dx (m), cell area dx^2, time (s).
+
+The criterion (:func:`repose_thresholds`). Gravity acts on the potential phi = h + b, b the
+tilted bottom (:func:`gib_ros.core.gravity.bottom_elevation`), a plane: across a neighbour
+offset o (distance d = |o| dx) the bottom drops by the same db_o for every pair. For the
+surface points P_i, P_j = (x, y, h) of a pair, u . P = u_z phi (+ a constant), u = -g/|g|
+"up" in the container frame, so the face between them makes the angle
+asin(u_z dphi / |P_i - P_j|) with true horizontal, |P_i - P_j|^2 = d^2 + (dphi - db)^2. It
+is stable iff u_z dphi <= sin(theta) sqrt(d^2 + (dphi - db)^2): a quadratic in dphi, one
+threshold per offset and direction. The small-slope reading dphi <= d tan(theta) (what the
+rest of the code measures) is kept too and the smaller threshold T_o taken, so a settled
+pair is stable by both measures; on a level pan both are d tan(theta). A bottom steeper
+than repose (db_o > T_o) is itself unstable: material on it runs down until a wall or a
+pile holds it.
+
+The relaxation (:func:`_frame`), per substep of tau seconds, all fluxes from the same phi
+(a Jacobi update: no scan-order bias, a symmetric scene stays symmetric to round-off):
+
+* excess e_ik = phi_i - phi_k - T_o (k the neighbour of i at offset o); only a cell i holding
+  material gives, only to an inside (not a wall), unblocked, lower neighbour with
+  e_ik > tol (tol = :data:`SETTLE_TOLERANCE` dx): nothing moves uphill, nothing through a
+  wall, nothing into or out of a ``blocked`` cell;
+* a donor gives to its steepest neighbours, those with e_ik >= e_max / 2, in proportion to
+  e_ik (a nearly level neighbour does not throttle the main flow; it moves once the steep
+  ones have);
+* the advected outflow (pacing below) is limited by *net* changes, not by gross fluxes, so
+  material can run through a flowing slope while each cell changes little: with
+  L_i = O_i - I_i a cell's net loss and G_k = I_k - O_k its net gain, L_i <= cap_i =
+  (1/2) min e_ik over its outgoing pairs and G_k <= (1/2) min e_ik over its incoming ones.
+  Both are met exactly by two sweeps of the flow graph, which has no cycle (phi falls along
+  every edge): downhill in a topological order, O_i = min(advected, h_i, I_i + cap_i);
+  then uphill in the reverse order, the inflows of k scaled down to at most O_k + its gain
+  cap (this only lowers the outflows of cells still to come, and never raises a net loss
+  already checked). The result depends only on the flow graph, not on the order of cells
+  that are not connected by it.
+
+Soundness. Every flux is added to one cell and taken from another: volume is exact to
+rounding. O_i <= h_i: heights stay >= 0 (a rounding residue below 0 is clamped). For every
+pair that flows, phi_i - phi_k falls by L_i + G_k <= e_ik (a negative L_i or G_k only keeps
+it higher), so it ends at or above its threshold: a flowing pair never overshoots, never
+reverses. The potential energy E = sum (h^2 / 2 + b h) falls strictly in every substep
+that moves anything: with f_p the fluxes and D_p = phi_i - phi_k = T_p + e_p the drops,
+dE = -sum f_p D_p + sum_i (I_i - O_i)^2 / 2, and (I_i - O_i)^2 <= |I_i - O_i| (1/2) e_min
+<= (1/2) sum over the pairs of i on the side it nets of f_p e_p, so
+dE <= -sum_p f_p (D_p - e_p / 2) < 0. So nothing oscillates.
+
+Pacing by physical time. Material leaves a cell at the shallow-flow speed
+v_i = c sqrt(g H_i) (c = :data:`FLOW_SPEED_COEFFICIENT`, g = :data:`STANDARD_GRAVITY`),
+where H_i is the height of the tallest donor that feeds cell i along the flow graph this
+substep (its own h_i if none is taller): the front of a collapse runs at the speed its
+source gives it, not at the speed of its own thin toe (a speed from the toe's own height
+made the front, and so the whole collapse, slower on finer grids). The flux is h v per
+metre of face: the advected outflow is v_i h_i tau / (dx <d>_i), with <d>_i the
+excess-weighted mean neighbour distance in cells (the mass moves at v whether it goes to an
+axis or a diagonal neighbour). A frame of dt seconds runs substeps of
+tau = min(remaining, C dx / v_max), C = :data:`COURANT` (v_max from the tallest donor):
+about ceil(dt v_max / (C dx)) of them, each donor moving at most C of a cell. The motion thus
+depends on dt and dx only through the grid's own error, and a collapse of height H lasts a
+multiple of sqrt(H / g). c is calibrated so that a column of aspect ratio 1 stops in about
+3 sqrt(H / g), as granular columns do (Lube, Huppert, Sparks & Hallworth 2004, J. Fluid
+Mech. 508; Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
+:data:`FLOW_SPEED_COEFFICIENT` for the measured figures.
+
+The active region. The kernel visits only awake cells (a list it keeps): a cell that gave or
+received wakes itself and its 8 neighbours for the next substep; a cell that did neither
+sleeps, unless it is blocked or waits on a blocked neighbour (then it stays awake, so the
+pair is seen when the block lifts). Any pair over threshold therefore has both cells awake.
+Work per substep is proportional to the awake cells; a settled field costs nothing. Whoever
+writes heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
+:meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity`
+wakes all).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .compiled import njit
+from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS
+from .gravity import LEVEL_GRAVITY, TIPPED_OVER_DEG, bottom_elevation, unit_gravity
+
+#: Standard gravity (m/s^2), the g of the flow speed sqrt(g h).
+STANDARD_GRAVITY = 9.80665
+
+#: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated so that a column of
+#: aspect ratio 1 stops in about 3 sqrt(H / g) (Lube et al. 2004; Lajeunesse et al. 2004):
+#: with c = 0.33 a column of H = R = 3 cm on a level pan (theta 40 deg, dt 1/240 s) is within
+#: 1 % (L1 / volume) of its settled shape after 2.9 sqrt(H / g) on a 128^2 grid and 3.0 on
+#: 256^2 (1.4 on a coarse 64^2 grid, where the column is only 7 cells in radius).
+FLOW_SPEED_COEFFICIENT = 0.33
+
+#: Courant fraction C: no donor moves more than C cell lengths in one substep (0, 1].
+COURANT = 0.5
+
+#: A pair counts as over threshold when its excess is above this fraction of dx (m / m):
+#: a slope error of 1e-6, far above rounding (1e-16 of the heights), far below anything
+#: visible. The last per mille of a collapse creeps slowly towards the threshold (longer on
+#: finer grids); a larger tolerance lets the cells fall asleep sooner.
+SETTLE_TOLERANCE = 1e-6
+
+_OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
+#: _OPPOSITE[o]: the index of the offset -o.
+_OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=np.int64)
+
+
+def _positive(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+    return v
+
+
+def _exact_threshold(uz: float, sin_t: float, d: float, db: float) -> float:
+    """Largest dphi >= 0 with uz dphi <= sin_t sqrt(d^2 + (dphi - db)^2) holding on all of
+    [0, dphi] (inf if it holds for every dphi >= 0). Quadratic A p^2 + B p + C = 0 with
+    A = uz^2 - sin_t^2, B = 2 sin_t^2 db, C = -sin_t^2 (d^2 + db^2) < 0."""
+    s2 = sin_t * sin_t
+    a = uz * uz - s2
+    b = 2.0 * s2 * db
+    c = -s2 * (d * d + db * db)
+    if a == 0.0:
+        return -c / b if b > 0.0 else math.inf
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:                 # only when a < 0: the face is stable at every dphi
+        return math.inf
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))    # stable roots q / a and c / q
+    roots = [r for r in (q / a if q != 0.0 else math.nan, c / q if q != 0.0 else math.nan)
+             if r > 0.0]
+    return min(roots) if roots else math.inf
+
+
+def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
+    """The largest stable potential drop (m) across each of the 8 neighbour offsets.
+
+    ``up``: "up" in the container frame, u = -g / |g| (3 numbers, any length > 0);
+    ``dx``: cell size (m); ``tan_repose``: tan of the angle of repose (> 0).
+    Returns T (8,), ordered as ``AXIS_OFFSETS + DIAGONAL_OFFSETS`` (drow, dcol; row = y,
+    col = x): a pair (i, j = i + offset) is stable iff phi_i - phi_j <= T. T is the smaller
+    of the exact criterion against true horizontal, u_z dphi <= sin(theta)
+    sqrt(d^2 + (dphi - db)^2), and the small-slope reading dphi <= d tan(theta) (module
+    docstring); d = |offset| dx and db = b_i - b_j = -(u_x dcol + u_y drow) dx / u_z is the
+    drop of the bottom plane across the offset. Level: T = d tan(theta) for all offsets.
+    ValueError for a tipped-over container (tilt past ``TIPPED_OVER_DEG``) or bad numbers.
+    """
+    u = unit_gravity(up)
+    dx = _positive("dx", dx)
+    tan_t = _positive("tan_repose", tan_repose)
+    if u[2] <= math.cos(math.radians(TIPPED_OVER_DEG)):
+        raise ValueError(f"up: the container is tipped over (tilt past {TIPPED_OVER_DEG} deg), "
+                         f"there is no bottom to rest on; got {tuple(up)!r}")
+    sin_t = tan_t / math.sqrt(1.0 + tan_t * tan_t)
+    out = np.empty(len(_OFFSETS))
+    for o, (dr, dc) in enumerate(_OFFSETS):
+        d = math.hypot(dr, dc) * dx
+        db = -(u[0] * dc + u[1] * dr) * dx / u[2]
+        out[o] = min(_exact_threshold(float(u[2]), sin_t, d, db), d * tan_t)
+    return out
+
+
+# -- the compiled kernels ------------------------------------------------------------------
+
+@njit
+def _add(j, mark, stamp, lst, count):
+    """Put cell j on the list ``lst`` stamped ``stamp`` (once); returns the new count."""
+    if mark[j] != stamp:
+        mark[j] = stamp
+        lst[count] = j
+        count += 1
+    return count
+
+
+@njit
+def _clear(i, keep, rate, cap_out, cap_in, indeg, flux):
+    """Reset cell i's per-substep state."""
+    keep[i] = 0
+    rate[i] = 0.0
+    cap_out[i] = 0.0
+    cap_in[i] = 0.0
+    indeg[i] = 0
+    for o in range(8):
+        flux[i, o] = 0.0
+
+
+@njit
+def _inflow(i, nb, opp, mark, epoch, flux):
+    """What cell i receives this substep: the fluxes its awake neighbours send it (m)."""
+    total = 0.0
+    for o in range(8):
+        j = nb[i, o]
+        if j != i and mark[j] == epoch:
+            total += flux[j, opp[o]]
+    return total
+
+
+@njit
+def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hup, cap_out,
+           cap_in, indeg, order, keep, changed, snap, record, dt, dx, speed_coeff, g,
+           courant, tol, recording):
+    """One frame of dt seconds: substeps until the time is used or every cell sleeps.
+
+    In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
+    ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). Scratch: flux
+    (n, 8), rate, cap_out, cap_in, indeg, order, keep, changed. ``record`` (n, 8) gets the
+    fluxes (m) of every substep added when ``recording``. Returns (moved height summed over
+    cells (m), substeps run, seconds simulated before all slept or dt).
+    """
+    cur = state[0]
+    count = state[1]
+    epoch = state[2]
+    moved = 0.0
+    t = 0.0
+    nsub = 0
+    while count > 0:
+        lst = lists[cur]
+        for p in range(count):
+            _clear(lst[p], keep, rate, cap_out, cap_in, indeg, flux)
+        # A: donors. Shares of the outflow into flux[i]; rate and the loss cap.
+        hmax = 0.0
+        p = 0
+        while p < count:
+            i = lst[p]
+            p += 1
+            if blocked[i]:
+                keep[i] = 1
+                continue
+            hi = h[i]
+            if hi <= 0.0:
+                continue
+            phi_i = hi + b[i]
+            emax = 0.0
+            for o in range(8):
+                k = nb[i, o]
+                if k == i:
+                    continue
+                e = phi_i - (h[k] + b[k]) - thr[o]
+                if e > tol:
+                    if blocked[k]:
+                        keep[i] = 1
+                    else:
+                        flux[i, o] = e
+                        if e > emax:
+                            emax = e
+            if emax == 0.0:
+                continue
+            half = 0.5 * emax
+            esum = 0.0
+            emin = emax
+            dsum = 0.0
+            for o in range(8):
+                e = flux[i, o]
+                if e > 0.0:
+                    if e >= half:
+                        esum += e
+                        dsum += e * dist[o]
+                        if e < emin:
+                            emin = e
+                    else:
+                        flux[i, o] = 0.0
+            for o in range(8):
+                e = flux[i, o]
+                if e > 0.0:
+                    flux[i, o] = e / esum
+                    k = nb[i, o]
+                    if mark[k] != epoch:           # a receiver must be on the list
+                        count = _add(k, mark, epoch, lst, count)
+                        _clear(k, keep, rate, cap_out, cap_in, indeg, flux)
+            cap_out[i] = 0.5 * emin
+            rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
+            hup[i] = hi
+            if hi > hmax:
+                hmax = hi
+        if hmax == 0.0:
+            # nothing can flow: keep only the blocked and the waiting cells awake
+            nxt = lists[1 - cur]
+            n2 = 0
+            for p in range(count):
+                i = lst[p]
+                if keep[i]:
+                    n2 = _add(i, mark, epoch + 1, nxt, n2)
+            cur = 1 - cur
+            count = n2
+            epoch += 1
+            break
+        remaining = dt - t
+        vmax = speed_coeff * math.sqrt(g * hmax)
+        tau = courant * dx / vmax
+        last = tau >= remaining
+        if last:
+            tau = remaining
+        # A2: each receiver's donors (its in-degree) and its gain cap.
+        for p in range(count):
+            k = lst[p]
+            phi_k = h[k] + b[k]
+            emin = math.inf
+            deg = 0
+            for o in range(8):
+                i = nb[k, o]
+                if i == k or mark[i] != epoch or flux[i, opp[o]] <= 0.0:
+                    continue
+                e = (h[i] + b[i]) - phi_k - thr[opp[o]]
+                deg += 1
+                if e < emin:
+                    emin = e
+            if deg > 0:
+                indeg[k] = deg
+                cap_in[k] = 0.5 * emin
+        # D: downhill (a topological order of the flow graph, which has no cycle: phi falls
+        # along every edge): outflow = min(advected, inflow + loss cap).
+        head = 0
+        tail = 0
+        for p in range(count):
+            i = lst[p]
+            if indeg[i] == 0:
+                order[tail] = i
+                tail += 1
+        while head < tail:
+            i = order[head]
+            head += 1
+            if rate[i] == 0.0:
+                continue
+            inflow = 0.0
+            for o in range(8):                     # what arrives, and from how high
+                j = nb[i, o]
+                if j != i and mark[j] == epoch:
+                    q = flux[j, opp[o]]
+                    if q > 0.0:
+                        inflow += q
+                        if hup[j] > hup[i]:
+                            hup[i] = hup[j]
+            v = speed_coeff * math.sqrt(g * hup[i])
+            out = min(h[i], v * rate[i] * tau, inflow + cap_out[i])
+            for o in range(8):
+                s = flux[i, o]
+                if s > 0.0:
+                    flux[i, o] = out * s
+                    k = nb[i, o]
+                    indeg[k] -= 1
+                    if indeg[k] == 0:
+                        order[tail] = k
+                        tail += 1
+        # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows.
+        for q in range(tail - 1, -1, -1):
+            k = order[q]
+            if cap_in[k] == 0.0:
+                continue
+            inflow = _inflow(k, nb, opp, mark, epoch, flux)
+            allowed = cap_in[k]
+            for o in range(8):
+                allowed += flux[k, o]
+            if inflow > allowed:
+                scale = allowed / inflow
+                for o in range(8):
+                    j = nb[k, o]
+                    if j != k and mark[j] == epoch:
+                        flux[j, opp[o]] *= scale
+        # C: apply; a cell that gave or received wakes itself and its neighbours.
+        for p in range(count):
+            i = lst[p]
+            out = 0.0
+            for o in range(8):
+                out += flux[i, o]
+            inn = _inflow(i, nb, opp, mark, epoch, flux)
+            if out > 0.0 or inn > 0.0:
+                changed[i] = 1
+                hn = (h[i] - out) + inn
+                h[i] = hn if hn > 0.0 else 0.0
+                snap[i] = h[i]
+                moved += out
+            else:
+                changed[i] = 0
+        if recording:
+            for p in range(count):
+                i = lst[p]
+                for o in range(8):
+                    record[i, o] += flux[i, o]
+        nxt = lists[1 - cur]
+        n2 = 0
+        for p in range(count):
+            i = lst[p]
+            if changed[i]:
+                n2 = _add(i, mark, epoch + 1, nxt, n2)
+                for o in range(8):
+                    j = nb[i, o]
+                    if j != i:
+                        n2 = _add(j, mark, epoch + 1, nxt, n2)
+            elif keep[i]:
+                n2 = _add(i, mark, epoch + 1, nxt, n2)
+        cur = 1 - cur
+        count = n2
+        epoch += 1
+        nsub += 1
+        if last:
+            t = dt
+            break
+        t += tau
+    state[0] = cur
+    state[1] = count
+    state[2] = epoch
+    return moved, nsub, t
+
+
+@njit
+def _wake(where, nb, mark, lists, state):
+    """Wake the cells ``where`` (indices) and their 8 neighbours."""
+    lst = lists[state[0]]
+    count = state[1]
+    epoch = state[2]
+    for p in range(where.size):
+        i = where[p]
+        count = _add(i, mark, epoch, lst, count)
+        for o in range(8):
+            count = _add(nb[i, o], mark, epoch, lst, count)
+    state[1] = count
+
+
+@njit
+def _wake_changed(h, snap, nb, mark, lists, state):
+    """Wake every cell whose height differs from ``snap`` (what this stage left) and its
+    neighbours; ``snap`` takes the new heights. Returns how many differed."""
+    lst = lists[state[0]]
+    count = state[1]
+    epoch = state[2]
+    n_changed = 0
+    for i in range(h.size):
+        if h[i] != snap[i]:
+            snap[i] = h[i]
+            n_changed += 1
+            count = _add(i, mark, epoch, lst, count)
+            for o in range(8):
+                count = _add(nb[i, o], mark, epoch, lst, count)
+    state[1] = count
+    return n_changed
+
+
+# -- the Python face ---------------------------------------------------------------------
+
+class Avalanche:
+    """The avalanche stage bound to one container; keeps its buffers and its awake list.
+
+    ``Avalanche(container, tan_repose, gravity=LEVEL_GRAVITY)``: ``container`` a
+    :class:`gib_ros.core.container.Container` (its inside cells, cell size and centre),
+    ``tan_repose`` the tangent of the angle of repose, ``gravity`` in the container frame
+    (any length > 0). ``speed_coefficient`` (c of v = c sqrt(g h)) and ``courant`` (C) are
+    the pacing (module docstring). All cells start awake.
+
+    Per frame: ``moved = av.step(h, dt, blocked=None)`` on the cell vector ``h`` (float64,
+    (n,), changed in place), returning the volume moved (m^3, each transfer counted once).
+    After writing heights elsewhere, call :meth:`wake` (those cells),
+    :meth:`wake_changed` (compares with what this stage left) or :meth:`wake_all`.
+    """
+
+    def __init__(self, container, tan_repose: float, gravity=LEVEL_GRAVITY,
+                 speed_coefficient: float = FLOW_SPEED_COEFFICIENT,
+                 courant: float = COURANT):
+        cells = container.cells
+        self.container = container
+        self.n = cells.n
+        self.dx = float(container.resolution)
+        self.cell_area = self.dx * self.dx
+        self.speed_coefficient = _positive("speed_coefficient", speed_coefficient)
+        courant = _positive("courant", courant)
+        if courant > 1.0:
+            raise ValueError(f"courant: must be in (0, 1], got {courant!r}")
+        self.courant = courant
+        n = self.n
+        self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int64)
+        self._dist = np.asarray(cells.distance, dtype=np.float64)
+        self._b = np.zeros(n)
+        self._thr = np.zeros(8)
+        self._tan = None
+        self._tipped = False
+        self._mark = np.zeros(n, dtype=np.int64)
+        self._lists = np.zeros((2, n), dtype=np.int64)
+        self._state = np.array([0, 0, 1], dtype=np.int64)    # list in use, count, epoch
+        self._flux = np.zeros((n, 8))
+        self._rate = np.zeros(n)
+        self._hup = np.zeros(n)
+        self._cap_out = np.zeros(n)
+        self._cap_in = np.zeros(n)
+        self._indeg = np.zeros(n, dtype=np.int64)
+        self._order = np.zeros(n, dtype=np.int64)
+        self._keep = np.zeros(n, dtype=np.uint8)
+        self._changed = np.zeros(n, dtype=np.uint8)
+        self._snap = np.full(n, np.nan)
+        self._unblocked = np.zeros(n, dtype=np.bool_)
+        self._record = np.zeros((1, 8))
+        self.substeps = 0
+        self.elapsed = 0.0
+        self.set_gravity(gravity, tan_repose)
+
+    # -- configuration -----------------------------------------------------------------
+    def set_gravity(self, gravity, tan_repose: float | None = None):
+        """New gravity (container frame, any length > 0) and, if given, tan(angle of
+        repose); recomputes the bottom b and the thresholds and wakes every cell.
+        ValueError naming the argument for bad input (nothing changes then). A container
+        tipped past ``TIPPED_OVER_DEG`` has no bottom: the stage then does nothing."""
+        g = unit_gravity(gravity)
+        tan_t = self._tan if tan_repose is None else _positive("tan_repose", tan_repose)
+        cells = self.container.cells
+        b = bottom_elevation(g, cells.x, cells.y, self.container.centre, vectors=True,
+                             unit=True)
+        if b is None:
+            self._tipped = True
+        else:
+            thr = repose_thresholds(-g, self.dx, tan_t)
+            self._tipped = False
+            self._b[...] = b
+            self._thr[...] = thr
+        self._gravity = g
+        self._tan = tan_t
+        self.wake_all()
+
+    @property
+    def thresholds(self) -> np.ndarray:
+        """T (8,) (m), the largest stable potential drop per offset (a copy)."""
+        return self._thr.copy()
+
+    @property
+    def bottom(self) -> np.ndarray:
+        """b (n,) (m), the tilted bottom this stage uses (a copy)."""
+        return self._b.copy()
+
+    @property
+    def tolerance(self) -> float:
+        """The excess (m) below which a pair counts as settled: SETTLE_TOLERANCE * dx."""
+        return SETTLE_TOLERANCE * self.dx
+
+    @property
+    def tipped(self) -> bool:
+        """True when gravity has no bottom to rest on (the stage does nothing)."""
+        return self._tipped
+
+    # -- the awake cells -----------------------------------------------------------------
+    @property
+    def n_awake(self) -> int:
+        """How many cells the next substep visits."""
+        return int(self._state[1])
+
+    @property
+    def settled(self) -> bool:
+        """True when every cell sleeps (no pair over threshold outside blocked areas)."""
+        return self._state[1] == 0
+
+    def awake(self) -> np.ndarray:
+        """Indices of the awake cells (a copy, in list order)."""
+        return self._lists[self._state[0], :self._state[1]].copy()
+
+    def wake_all(self):
+        """Wake every cell (after writing heights everywhere or changing gravity)."""
+        self._state[2] += 1
+        self._mark[:] = self._state[2]
+        self._lists[self._state[0], :] = np.arange(self.n)
+        self._state[1] = self.n
+
+    def wake(self, where):
+        """Wake cells and their 8 neighbours: ``where`` a bool cell mask (n,) or indices."""
+        w = np.asarray(where)
+        if w.dtype == np.bool_:
+            if w.shape != (self.n,):
+                raise ValueError(f"where: a cell mask must have shape ({self.n},), "
+                                 f"got {w.shape}")
+            idx = np.flatnonzero(w)
+        else:
+            if w.size and (not np.issubdtype(w.dtype, np.integer)
+                           or w.min() < 0 or w.max() >= self.n):
+                raise ValueError(f"where: cell indices must be integers in [0, {self.n})")
+            idx = w.reshape(-1)
+        _wake(idx.astype(np.int64), self._nb, self._mark, self._lists, self._state)
+
+    def wake_changed(self, h) -> int:
+        """Wake the cells whose height differs from what this stage last left (and their
+        neighbours); one pass over all cells. Returns how many differed. The first call
+        (nothing left yet) wakes all."""
+        h = self._check_h(h)
+        return int(_wake_changed(h, self._snap, self._nb, self._mark, self._lists,
+                                 self._state))
+
+    # -- one frame -----------------------------------------------------------------------
+    def _check_h(self, h):
+        if not isinstance(h, np.ndarray) or h.dtype != np.float64 or h.shape != (self.n,):
+            raise ValueError(f"h: must be a float64 cell vector of shape ({self.n},), got "
+                             f"{type(h).__name__} {getattr(h, 'dtype', '')} "
+                             f"{getattr(h, 'shape', '')}")
+        if not h.flags.c_contiguous or not h.flags.writeable:
+            raise ValueError("h: must be a contiguous, writeable array (it is changed in place)")
+        return h
+
+    def step(self, h, dt: float, blocked=None, record: bool = False) -> float:
+        """Advance ``dt`` seconds on the cell vector ``h`` (m, changed in place).
+
+        ``blocked``: optional bool cell mask (n,): cells that neither give nor receive in
+        this frame (a collapse in progress owns them). ``record``: add every substep's
+        fluxes (m, per donor and offset) to :attr:`recorded` (zeroed first), for tests.
+        Returns the volume moved (m^3). Sets :attr:`substeps` and :attr:`elapsed` (s
+        simulated before everything slept, or dt). ValueError naming the argument for bad
+        input (nothing changes then)."""
+        h = self._check_h(h)
+        dt = _positive("dt", dt)
+        if blocked is None:
+            blk = self._unblocked
+        else:
+            blk = np.asarray(blocked)
+            if blk.dtype != np.bool_ or blk.shape != (self.n,):
+                raise ValueError(f"blocked: must be a bool cell mask of shape ({self.n},), got "
+                                 f"{blk.dtype} {blk.shape}")
+        if record:
+            if self._record.shape != (self.n, 8):
+                self._record = np.zeros((self.n, 8))
+            else:
+                self._record[...] = 0.0
+        if self._tipped or self._state[1] == 0:
+            self.substeps, self.elapsed = 0, 0.0
+            return 0.0
+        moved, nsub, t = _frame(h, self._b, self._nb, self._dist, self._thr, _OPPOSITE, blk,
+                                self._mark, self._lists, self._state, self._flux, self._rate,
+                                self._hup, self._cap_out, self._cap_in, self._indeg, self._order,
+                                self._keep, self._changed, self._snap,
+                                self._record, dt, self.dx, self.speed_coefficient,
+                                STANDARD_GRAVITY, self.courant, self.tolerance, record)
+        self.substeps = int(nsub)
+        self.elapsed = float(t)
+        return float(moved) * self.cell_area
+
+    @property
+    def recorded(self) -> np.ndarray:
+        """(n, 8) fluxes (m) summed over the substeps of the last ``step(record=True)``:
+        row i, column o is what cell i gave to its neighbour at offset o."""
+        return self._record.copy()
+
+
+__all__ = ["Avalanche", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",
+           "STANDARD_GRAVITY", "repose_thresholds"]
