@@ -62,9 +62,12 @@ dE <= -sum_p f_p (D_p - e_p / 2) < 0. So nothing oscillates.
 Pacing by physical time. Material leaves a cell at the shallow-flow speed
 v_i = c sqrt(g H_i) (c = :data:`FLOW_SPEED_COEFFICIENT`, g = :data:`STANDARD_GRAVITY`),
 where H_i is the height of the tallest donor that feeds cell i along the flow graph this
-substep (its own h_i if none is taller): the front of a collapse runs at the speed its
-source gives it, not at the speed of its own thin toe (a speed from the toe's own height
-made the front, and so the whole collapse, slower on finer grids). The flux is h v per
+substep, or its own height h_i, or the largest drop it falls through (phi_i - phi_k),
+whichever is largest: the front of a collapse runs at the speed its source gives it, not
+at the speed of its own thin toe (a speed from the toe's own height made the front, and so
+the whole collapse, slower on finer grids), and a thin film on a bottom steeper than
+repose runs off at the speed of its fall instead of thinning forever (a film thinner than
+tol leaves whole). The flux is h v per
 metre of face: the advected outflow is v_i h_i tau / (dx <d>_i), with <d>_i the
 excess-weighted mean neighbour distance in cells (the mass moves at v whether it goes to an
 axis or a diagonal neighbour). A frame of dt seconds runs substeps of
@@ -285,9 +288,15 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                         _clear(k, keep, rate, cap_out, cap_in, indeg, flux)
             cap_out[i] = 0.5 * emin
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
-            hup[i] = hi
-            if hi > hmax:
-                hmax = hi
+            fall = 0.0                             # the largest drop it falls through
+            for o in range(8):
+                if flux[i, o] > 0.0:
+                    d = phi_i - (h[nb[i, o]] + b[nb[i, o]])
+                    if d > fall:
+                        fall = d
+            hup[i] = hi if hi > fall else fall
+            if hup[i] > hmax:
+                hmax = hup[i]
         if hmax == 0.0:
             # nothing can flow: keep only the blocked and the waiting cells awake
             nxt = lists[1 - cur]
@@ -346,8 +355,10 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                         inflow += q
                         if hup[j] > hup[i]:
                             hup[i] = hup[j]
-            v = speed_coeff * math.sqrt(g * hup[i])
-            out = min(h[i], v * rate[i] * tau, inflow + cap_out[i])
+            advected = speed_coeff * math.sqrt(g * hup[i]) * rate[i] * tau
+            if h[i] - advected <= tol:             # a film thinner than tol leaves whole
+                advected = h[i]
+            out = min(h[i], advected, inflow + cap_out[i])
             for o in range(8):
                 s = flux[i, o]
                 if s > 0.0:
@@ -500,7 +511,8 @@ class Avalanche:
         self._order = np.zeros(n, dtype=np.int64)
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
-        self._snap = np.full(n, np.nan)
+        self._snap = np.zeros(n)
+        self._snap_valid = False           # the heights this stage last left, once it ran
         self._unblocked = np.zeros(n, dtype=np.bool_)
         self._record = np.zeros((1, 8))
         self.substeps = 0
@@ -588,9 +600,14 @@ class Avalanche:
 
     def wake_changed(self, h) -> int:
         """Wake the cells whose height differs from what this stage last left (and their
-        neighbours); one pass over all cells. Returns how many differed. The first call
-        (nothing left yet) wakes all."""
+        neighbours) and remember the new heights; one pass over all cells. Returns how many
+        differed. Before the first step there is nothing to compare with: it wakes all."""
         h = self._check_h(h)
+        if not self._snap_valid:
+            self._snap[...] = h
+            self._snap_valid = True
+            self.wake_all()
+            return self.n
         return int(_wake_changed(h, self._snap, self._nb, self._mark, self._lists,
                                  self._state))
 
@@ -627,6 +644,9 @@ class Avalanche:
                 self._record = np.zeros((self.n, 8))
             else:
                 self._record[...] = 0.0
+        if not self._snap_valid:
+            self._snap[...] = h
+            self._snap_valid = True
         if self._tipped or self._state[1] == 0:
             self.substeps, self.elapsed = 0, 0.0
             return 0.0

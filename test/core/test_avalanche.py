@@ -1,0 +1,415 @@
+"""The avalanche stage (gib_ros.core.avalanche): thresholds, invariants and physics."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from gib_ros.core.avalanche import (COURANT, SETTLE_TOLERANCE, Avalanche,
+                                    repose_thresholds)
+from gib_ros.core.container import AXIS_OFFSETS, DIAGONAL_OFFSETS, Container, regular_polygon
+from gib_ros.core.gravity import quaternion_from_tilt, gravity_from_quaternion
+from gib_ros.eval import equilibria as eq
+
+OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
+THETA = 40.0
+TAN = math.tan(math.radians(THETA))
+H = 0.03                                   # m, the column height of the physics tests
+
+
+def square(n, half=0.05):
+    return Container.build([[-half, -half], [half, -half], [half, half], [-half, half]],
+                           0.05, 2.0 * half / n)
+
+
+def round_pan(n, radius=0.13):
+    return Container.build(regular_polygon(radius, 64), 0.05, 2.0 * radius / n)
+
+
+def excess(av, h):
+    """Excess phi_i - phi_k - T (m) of every pair (n, 8), -inf where k is a wall or i holds
+    nothing (only a cell holding material can be over threshold)."""
+    cells = av.container.cells
+    phi = h + av.bottom
+    thr = av.thresholds
+    out = np.full((cells.n, 8), -np.inf)
+    own = np.arange(cells.n)
+    for o in range(8):
+        nb = cells.stencil[o]
+        ok = (nb != own) & (h > 0.0)
+        out[ok, o] = (phi[ok] - phi[nb[ok]]) - thr[o]
+    return out
+
+
+def settle(av, h, dt=0.05, frames=2000, blocked=None):
+    for _ in range(frames):
+        av.step(h, dt, blocked=blocked)
+        if av.settled:
+            return True
+    return False
+
+
+# -- thresholds ----------------------------------------------------------------------------
+
+def test_level_thresholds_are_d_tan_theta():
+    thr = repose_thresholds((0.0, 0.0, 2.0), 0.004, TAN)
+    d = np.array([math.hypot(*o) for o in OFFSETS]) * 0.004
+    assert np.allclose(thr, d * TAN, rtol=1e-14, atol=0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(roll=st.floats(-60, 60), pitch=st.floats(-60, 60), angle=st.floats(10, 60))
+def test_thresholds_meet_the_exact_criterion(roll, pitch, angle):
+    """At T the face is at most theta from true horizontal (asin(u . dP / |dP|)) and not
+    steeper than d tan(theta) by the small-slope reading; a little above T it is unstable
+    by one of the two (T is the largest stable drop)."""
+    up = -gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+    if up[2] <= math.cos(math.radians(89.0)):
+        return
+    dx, t = 0.005, math.tan(math.radians(angle))
+    thr = repose_thresholds(up, dx, t)
+    for o, (dr, dc) in enumerate(OFFSETS):
+        d = math.hypot(dr, dc) * dx
+        db = -(up[0] * dc + up[1] * dr) * dx / up[2]
+
+        def stable(p):
+            dh = p - db
+            true_angle = math.asin(up[2] * p / math.sqrt(d * d + dh * dh))
+            return true_angle <= math.radians(angle) * (1 + 1e-12) and p <= d * t * (1 + 1e-12)
+
+        assert 0.0 < thr[o] <= d * t * (1 + 1e-12)
+        assert stable(thr[o])
+        assert not stable(thr[o] * (1 + 1e-6) + 1e-15)
+        for frac in (0.0, 0.25, 0.5, 0.75):
+            assert stable(thr[o] * frac)
+
+
+def test_a_bottom_steeper_than_repose_is_unstable_downhill():
+    tilt = 50.0                                          # past the 40 deg of repose
+    up = -gravity_from_quaternion(*quaternion_from_tilt(0.0, tilt))
+    dx = 0.004
+    thr = repose_thresholds(up, dx, TAN)
+    downhill = [o for o, (dr, dc) in enumerate(OFFSETS)
+                if -(up[0] * dc + up[1] * dr) * dx / up[2] > 0]
+    for o in downhill:
+        dr, dc = OFFSETS[o]
+        db = -(up[0] * dc + up[1] * dr) * dx / up[2]
+        if dr == 0:                      # along the tilt: the bare bottom itself is too steep
+            assert thr[o] < db
+
+
+def test_thresholds_refuse_bad_input():
+    with pytest.raises(ValueError, match="up"):
+        repose_thresholds((0.0, 1.0, 0.0), 0.004, TAN)          # tipped over
+    with pytest.raises(ValueError, match="dx"):
+        repose_thresholds((0.0, 0.0, 1.0), -1.0, TAN)
+    with pytest.raises(ValueError, match="tan_repose"):
+        repose_thresholds((0.0, 0.0, 1.0), 0.004, float("nan"))
+
+
+# -- invariants ------------------------------------------------------------------------------
+
+def random_field(cont, seed, blobs, noise):
+    """Random heights (m): a few steep columns and boxes plus rough noise."""
+    rng = np.random.default_rng(seed)
+    cells = cont.cells
+    h = noise * rng.random(cells.n)
+    span = np.ptp(cells.x) + cont.resolution
+    for _ in range(blobs):
+        cx, cy = rng.uniform(cells.x.min(), cells.x.max()), rng.uniform(cells.y.min(),
+                                                                       cells.y.max())
+        r = rng.uniform(0.05, 0.3) * span
+        h += np.where(np.hypot(cells.x - cx, cells.y - cy) < r, rng.uniform(0.005, 0.04), 0.0)
+    h[rng.random(cells.n) < 0.2] = 0.0
+    return h
+
+
+shapes = st.sampled_from(["square", "round", "triangle", "hexagon"])
+
+
+def make(shape, n):
+    if shape == "square":
+        return square(n)
+    if shape == "round":
+        return round_pan(n, 0.05)
+    sides = 3 if shape == "triangle" else 6
+    return Container.build(regular_polygon(0.05, sides), 0.05, 0.1 / n)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(shape=shapes, n=st.integers(8, 24), seed=st.integers(0, 2 ** 31),
+       roll=st.floats(-35, 35), pitch=st.floats(-35, 35), angle=st.floats(25, 45),
+       blobs=st.integers(0, 4), noise=st.sampled_from([0.0, 0.002, 0.02]),
+       dt=st.sampled_from([1 / 240, 1 / 30, 0.2]))
+def test_invariants_until_settled(shape, n, seed, roll, pitch, angle, blobs, noise, dt):
+    """Volume exact, heights finite and >= 0, nothing over threshold once settled, and a
+    settled field left bit-identical by further frames."""
+    cont = make(shape, n)
+    g = gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+    h = random_field(cont, seed, blobs, noise)
+    v0 = h.sum()
+    av = Avalanche(cont, math.tan(math.radians(angle)), gravity=g)
+    for _ in range(3000):
+        moved = av.step(h, dt)
+        assert np.all(np.isfinite(h)) and np.all(h >= 0.0)
+        assert abs(h.sum() - v0) <= 1e-12 * max(v0, 1e-300)
+        assert moved >= 0.0
+        if av.settled:
+            break
+    assert av.settled
+    assert np.max(excess(av, h), initial=-np.inf) <= av.tolerance
+    frozen = h.copy()
+    for _ in range(3):
+        assert av.step(h, dt) == 0.0
+    av.wake_all()                                    # even when every cell is looked at
+    assert av.step(h, dt) == 0.0
+    assert np.array_equal(h, frozen)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(shape=shapes, n=st.integers(6, 20), seed=st.integers(0, 2 ** 31),
+       roll=st.floats(-30, 30), pitch=st.floats(-30, 30), with_block=st.booleans())
+def test_every_substep_goes_downhill_and_never_overshoots(shape, n, seed, roll, pitch,
+                                                           with_block):
+    """One substep per frame (dt below a Courant step), each flux recorded: it leaves a cell
+    holding material for a lower, inside, unblocked neighbour over threshold; the applied
+    change is exactly the fluxes; no flowing pair ends below its threshold; the potential
+    energy falls."""
+    cont = make(shape, n)
+    cells = cont.cells
+    g = gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+    h = random_field(cont, seed, 3, 0.01)
+    av = Avalanche(cont, TAN, gravity=g)
+    rng = np.random.default_rng(seed + 1)
+    blocked = (rng.random(cells.n) < 0.15) if with_block else None
+    b = av.bottom
+    thr = av.thresholds
+    own = np.arange(cells.n)
+    for _ in range(40):
+        before = h.copy()
+        phi = before + b
+        tallest = max(h.max(), np.ptp(phi), 1e-9)     # bounds every speed height H_i
+        dt = 0.9 * COURANT * cont.resolution / (av.speed_coefficient *
+                                                math.sqrt(9.80665 * tallest))
+        av.step(h, dt, blocked=blocked, record=True)
+        if av.settled:
+            break
+        assert av.substeps <= 1
+        f = av.recorded
+        assert np.all(f >= 0.0)
+        gain = np.zeros(cells.n)
+        for o in range(8):
+            nb = cells.stencil[o]
+            go = f[:, o] > 0.0
+            assert np.all(nb[go] != own[go])                       # never through a wall
+            assert np.all(before[go] > 0.0)
+            assert np.all(phi[go] - phi[nb[go]] > thr[o])          # downhill, over threshold
+            if blocked is not None:
+                assert not np.any(blocked[go]) and not np.any(blocked[nb[go]])
+            np.add.at(gain, nb[go], f[go, o])
+            after = h + b
+            assert np.all(after[go] - after[nb[go]] >= thr[o] - 1e-12 * H)  # no overshoot
+        assert np.allclose(h, np.maximum(before - f.sum(axis=1) + gain, 0.0), rtol=0,
+                           atol=1e-15)
+        energy = lambda x: float(np.sum(x * (0.5 * x + b)))      # noqa: E731
+        if f.sum() > 0.0:
+            assert energy(h) < energy(before)
+
+
+def test_a_stable_field_does_not_change_at_all():
+    """A cone at 0.9 of the repose slope on a tilted pan: stable, so bit-identical."""
+    cont = square(40)
+    g = gravity_from_quaternion(*quaternion_from_tilt(8.0, -5.0))
+    av = Avalanche(cont, TAN, gravity=g)
+    cells = cont.cells
+    r = np.hypot(cells.x, cells.y)
+    # phi = h + b must fall no faster than 0.9 of the threshold: a cone in phi over b
+    phi = 0.02 - 0.7 * TAN * r
+    h = np.maximum(phi - av.bottom, 0.0)
+    assert np.max(excess(av, h)) < 0.0
+    frozen = h.copy()
+    for dt in (1 / 240, 0.2, 1.0):
+        assert av.step(h, dt) == 0.0
+    assert av.settled and av.n_awake == 0
+    assert np.array_equal(h, frozen)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(8, 30), seed=st.integers(0, 2 ** 31))
+def test_a_symmetric_scene_stays_symmetric(n, seed):
+    """On a square, level pan a field symmetric under the 8 mirror/rotation maps of the
+    square keeps them all to round-off, frame after frame (no scan-order bias)."""
+    cont = square(n)
+    cells = cont.cells
+    grid = cells.scatter(random_field(cont, seed, 3, 0.01), np.zeros(cont.shape))
+    sym = [grid, grid.T, grid[::-1], grid[:, ::-1], grid[::-1, ::-1], grid.T[::-1],
+           grid.T[:, ::-1], grid.T[::-1, ::-1]]
+    h = cells.gather(np.mean(sym, axis=0))
+    av = Avalanche(cont, TAN)
+    for _ in range(30):
+        av.step(h, 1 / 60)
+        g2 = cells.scatter(h, np.zeros(cont.shape))
+        for other in (g2.T, g2[::-1], g2[:, ::-1]):
+            assert np.max(np.abs(other - g2)) <= 1e-12 * H
+
+
+# -- the awake cells and the blocked ones ------------------------------------------------
+
+def test_only_cells_near_a_write_wake_and_the_rest_costs_nothing():
+    cont = round_pan(64)
+    cells = cont.cells
+    h = cells.gather(eq.column(cont, 0.03, 0.02))
+    av = Avalanche(cont, TAN)
+    assert settle(av, h)
+    assert av.step(h, 1 / 60) == 0.0 and av.substeps == 0
+    patch = np.hypot(cells.x - 0.08, cells.y) < 0.006        # a spike far from the pile
+    h[patch] += 0.02
+    assert av.wake_changed(h) == int(patch.sum())
+    assert av.n_awake < 3 * patch.sum() + 40
+    v0 = h.sum()
+    assert av.step(h, 1 / 60) > 0.0
+    assert av.n_awake < cells.n // 10
+    assert settle(av, h)
+    assert abs(h.sum() - v0) <= 1e-12 * v0
+    assert np.max(excess(av, h)) <= av.tolerance
+    h[patch] += 0.01                                          # the same through wake()
+    av.wake(patch)
+    assert av.step(h, 1 / 60) > 0.0
+
+
+def test_set_gravity_wakes_all_and_the_pile_runs_downhill():
+    cont = round_pan(48)
+    cells = cont.cells
+    h = cells.gather(eq.cone(cont, 2e-5, THETA))
+    av = Avalanche(cont, TAN)
+    assert settle(av, h)
+    assert av.step(h, 0.1) == 0.0
+    av.set_gravity(gravity_from_quaternion(*quaternion_from_tilt(0.0, 25.0)))
+    assert av.n_awake == cells.n
+    x0 = float(np.sum(h * cells.x) / h.sum())
+    assert av.step(h, 0.1) > 0.0
+    assert settle(av, h)
+    assert np.max(excess(av, h)) <= av.tolerance
+    x1 = float(np.sum(h * cells.x) / h.sum())
+    up = -gravity_from_quaternion(*quaternion_from_tilt(0.0, 25.0))
+    assert (x1 - x0) * up[0] < 0.0              # the centre of mass moved down the slope
+
+
+def test_blocked_cells_neither_give_nor_receive_and_resume_when_freed():
+    cont = square(40)
+    cells = cont.cells
+    h = cells.gather(eq.layer(cont, H, (1.0, 0.0)))
+    av = Avalanche(cont, TAN)
+    blocked = np.abs(cells.y) < 0.01
+    frozen = h[blocked].copy()
+    settle(av, h, blocked=blocked, frames=400)
+    assert np.array_equal(h[blocked], frozen)
+    assert not av.settled                       # the cliff in the blocked band is waiting
+    assert settle(av, h)                        # freed: it settles
+    assert np.max(excess(av, h)) <= av.tolerance
+
+
+def test_bad_input_is_refused_and_changes_nothing():
+    cont = square(10)
+    h = np.full(cont.cells.n, 0.01)
+    h[0] = 0.05
+    av = Avalanche(cont, TAN)
+    before = h.copy()
+    for bad in (h[:-1], h.astype(np.float32), list(h), h[::1].reshape(-1, 1)):
+        with pytest.raises(ValueError, match="h"):
+            av.step(bad, 0.1)
+    with pytest.raises(ValueError, match="dt"):
+        av.step(h, 0.0)
+    with pytest.raises(ValueError, match="dt"):
+        av.step(h, float("inf"))
+    with pytest.raises(ValueError, match="blocked"):
+        av.step(h, 0.1, blocked=np.zeros(3, bool))
+    with pytest.raises(ValueError, match="blocked"):
+        av.step(h, 0.1, blocked=np.zeros(cont.cells.n))
+    with pytest.raises(ValueError, match="gravity"):
+        av.set_gravity((0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="tan_repose"):
+        av.set_gravity((0.0, 0.0, -1.0), -1.0)
+    with pytest.raises(ValueError, match="where"):
+        av.wake(np.array([cont.cells.n]))
+    with pytest.raises(ValueError, match="courant"):
+        Avalanche(cont, TAN, courant=1.5)
+    assert np.array_equal(h, before)
+    assert av.n_awake == cont.cells.n
+    assert av.step(h, 0.1) > 0.0                # still works
+
+
+def test_tipped_over_the_stage_does_nothing():
+    cont = square(10)
+    h = np.full(cont.cells.n, 0.01)
+    h[0] = 0.05
+    av = Avalanche(cont, TAN, gravity=(1.0, 0.0, 0.0))
+    assert av.tipped
+    assert av.step(h, 0.1) == 0.0
+
+
+# -- physics: the equilibria, dt and the grid ------------------------------------------------
+
+def collapse(cont, h_grid, dt, t_max=4.0):
+    """Run to sleep; returns (settled grid, seconds until within 1 % L1 of it, seconds)."""
+    cells = cont.cells
+    h = cells.gather(h_grid)
+    av = Avalanche(cont, TAN)
+    hist = [(0.0, h.copy())]
+    t = 0.0
+    while t < t_max and not av.settled:
+        av.step(h, dt)
+        t += av.elapsed
+        hist.append((t, h.copy()))
+    assert av.settled
+    v = h.sum()
+    t1 = next(tt for tt, x in hist if np.abs(x - h).sum() <= 0.01 * v)
+    return cells.scatter(h, np.zeros(cont.shape)), t1, t
+
+
+def l1(a, ref):
+    return float(np.abs(a - ref).sum() / ref.sum())
+
+
+# Measured (see the branch report): L1 0.007 (aspect 0.3), 0.035 (1), 0.047 (3) on 128^2.
+# An 8-neighbour stencil settles an octagonal pile: between the octagonal and the round cone
+# of the same volume the L1 is 0.044, so aspects 1 and 3 cannot reach 0.03 with 8 neighbours.
+@pytest.mark.parametrize("aspect, bound", [(0.3, 0.03), (1.0, 0.04), (3.0, 0.05)])
+def test_squat_cylinder_ends_at_its_least_motion_equilibrium(aspect, bound):
+    cont = round_pan(128)
+    start = eq.column(cont, H / aspect, H)
+    final, _, _ = collapse(cont, start, 1 / 60)
+    assert abs(final.sum() - start.sum()) <= 1e-12 * start.sum()
+    assert l1(final, eq.cylinder(cont, H / aspect, H, THETA)) < bound
+
+
+@pytest.mark.parametrize("normal", [(1.0, 0.0), (1.0, 1.0), (1.0, math.tan(math.pi / 8))])
+def test_cliff_ends_as_the_ramp_through_its_mid_height(normal):
+    cont = square(64, 0.1) if normal[1] in (0.0, 1.0) else round_pan(64, 0.1)
+    final, _, _ = collapse(cont, eq.layer(cont, H, normal), 1 / 60)
+    assert l1(final, eq.cliff(cont, H, THETA, normal)) < 0.01
+
+
+def test_shape_and_settling_time_do_not_depend_on_dt_or_the_grid():
+    """A column of aspect 1 at dt 1/240 s and 1/5 s, on 64^2 and 128^2: the settled shapes
+    differ by little more than the grid's own error, the time to come within 1 % of the
+    settled shape is a few sqrt(H / g) and the same at both dt to a frame."""
+    results = {}
+    for n in (64, 128):
+        cont = round_pan(n)
+        for dt in (1 / 240, 1 / 5):
+            results[(n, dt)] = collapse(cont, eq.column(cont, H, H), dt)
+    tg = math.sqrt(H / 9.80665)
+    for n in (64, 128):
+        fine, coarse = results[(n, 1 / 240)], results[(n, 1 / 5)]
+        assert l1(coarse[0], fine[0]) < 0.01
+        assert abs(coarse[1] - fine[1]) <= 2 * (1 / 5)             # within two frames
+        assert 1.0 * tg < fine[1] < 5.0 * tg
+    f64, f128 = results[(64, 1 / 240)][0], results[(128, 1 / 240)][0]
+    coarse128 = f128.reshape(64, 2, 64, 2).mean(axis=(1, 3))
+    assert l1(coarse128, f64) < 0.01
+
+
+def test_tolerance_is_the_documented_fraction_of_dx():
+    av = Avalanche(square(10), TAN)
+    assert av.tolerance == SETTLE_TOLERANCE * av.dx
