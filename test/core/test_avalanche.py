@@ -116,8 +116,8 @@ def random_field(cont, seed, blobs, noise):
     h = noise * rng.random(cells.n)
     span = np.ptp(cells.x) + cont.resolution
     for _ in range(blobs):
-        cx, cy = rng.uniform(cells.x.min(), cells.x.max()), rng.uniform(cells.y.min(),
-                                                                       cells.y.max())
+        cx = rng.uniform(cells.x.min(), cells.x.max())
+        cy = rng.uniform(cells.y.min(), cells.y.max())
         r = rng.uniform(0.05, 0.3) * span
         h += np.where(np.hypot(cells.x - cx, cells.y - cy) < r, rng.uniform(0.005, 0.04), 0.0)
     h[rng.random(cells.n) < 0.2] = 0.0
@@ -169,8 +169,8 @@ def test_invariants_until_settled(shape, n, seed, roll, pitch, angle, blobs, noi
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(shape=shapes, n=st.integers(6, 20), seed=st.integers(0, 2 ** 31),
        roll=st.floats(-30, 30), pitch=st.floats(-30, 30), with_block=st.booleans())
-def test_every_substep_goes_downhill_and_never_overshoots(shape, n, seed, roll, pitch,
-                                                           with_block):
+def test_every_substep_goes_downhill_and_never_overshoots(
+        shape, n, seed, roll, pitch, with_block):
     """One substep per frame (dt below a Courant step), each flux recorded: it leaves a cell
     holding material for a lower, inside, unblocked neighbour over threshold; the applied
     change is exactly the fluxes; no flowing pair ends below its threshold; the potential
