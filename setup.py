@@ -19,7 +19,7 @@ setup(
          sorted(glob('config/*.yaml') + glob('config/*.txt'))),
         ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
-    install_requires=['numpy', 'pyyaml'],
+    install_requires=['numpy', 'numba', 'pyyaml'],
     extras_require={
         'ros': [
             'ros-rclpy==9.1.2',
