@@ -10,7 +10,7 @@ gravity, material passes downhill until it is not. It belongs to the slope-flow 
 erosion family of height-field methods (Musgrave, Kolb & Mace 1989, "The synthesis and
 rendering of eroded fractal terrains", thermal weathering; Kim, Pavlov & Johnson 2019,
 arXiv:1908.02745, granular slope flow), as does the slow reference solver
-(:mod:`gib_ros.core.reference`); this one is paced in physical time and compiled.
+(:mod:`gib_ros.eval.reference`); this one is paced in physical time and compiled.
 
 Units: heights h (m) on the container's inside cells (a cell vector, see
 :class:`gib_ros.core.container.CellVectors`), cell size dx (m), cell area dx^2, time (s).

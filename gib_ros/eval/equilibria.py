@@ -4,7 +4,7 @@ Each shape is the *least-motion* settled state of a simple initial state on a le
 material moves only where a face is steeper than repose theta and rests as soon as it is not,
 so the part of the GIB that was already stable stays where it was and what leaves a steep face
 lies at its foot, at theta. Heights in m, lengths in m, angles in degrees at the interface (as
-in :mod:`gib_ros.core.metrics`), t = tan(theta) below.
+in :mod:`gib_ros.eval.metrics`), t = tan(theta) below.
 
 All functions return **cell averages** on a container's grid, (ny, nx) arrays (rows along y,
 columns along x, as ``Container.mask``), 0 outside the container: each cell's value is the
@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ..core.reference import cone_apex_height
+from .reference import cone_apex_height
 
 #: Sub-points per cell side for the cell averages (midpoint rule).
 SAMPLES = 8
