@@ -344,7 +344,12 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
         while head < tail:
             i = order[head]
             head += 1
-            if rate[i] == 0.0:
+            donor = False                          # its shares are set (its rate may have
+            for o in range(8):                     # underflowed to 0 on a film of 1e-300 m)
+                if flux[i, o] > 0.0:
+                    donor = True
+                    break
+            if not donor:
                 continue
             inflow = 0.0
             for o in range(8):                     # what arrives, and from how high
@@ -464,8 +469,45 @@ def _wake_changed(h, snap, nb, mark, lists, state):
 
 # -- the Python face ---------------------------------------------------------------------
 
+class AvalancheState:
+    """The avalanche's share of the simulation state: the awake list, what this stage last
+    left (to see what others wrote), and the gravity it works under (the bottom b and the
+    thresholds). :meth:`copy` gives an independent one; see :class:`Avalanche`."""
+
+    def __init__(self, n: int):
+        self.mark = np.zeros(n, dtype=np.int64)
+        self.lists = np.zeros((2, n), dtype=np.int64)
+        self.counters = np.array([0, 0, 1], dtype=np.int64)    # list in use, count, epoch
+        self.snap = np.zeros(n)
+        self.snap_valid = False           # the heights this stage last left, once it ran
+        self.b = np.zeros(n)
+        self.thr = np.zeros(8)
+        self.tan = None
+        self.tipped = False
+        self.gravity = None
+        self.source = None                # the Orientation b and thr were computed for
+
+    def copy(self) -> "AvalancheState":
+        """An independent copy."""
+        new = AvalancheState.__new__(AvalancheState)
+        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
+                             for k, v in self.__dict__.items()})
+        return new
+
+    @property
+    def n_awake(self) -> int:
+        """How many cells the next substep visits."""
+        return int(self.counters[1])
+
+    @property
+    def settled(self) -> bool:
+        """True when every cell sleeps (no pair over threshold outside blocked areas)."""
+        return self.counters[1] == 0
+
+
 class Avalanche:
-    """The avalanche stage bound to one container; keeps its buffers and its awake list.
+    """The avalanche stage bound to one container: its tables and scratch buffers, and
+    (for use on its own) one :class:`AvalancheState`.
 
     ``Avalanche(container, tan_repose, gravity=LEVEL_GRAVITY)``: ``container`` a
     :class:`gib_ros.core.container.Container` (its inside cells, cell size and centre),
@@ -477,6 +519,9 @@ class Avalanche:
     (n,), changed in place), returning the volume moved (m^3, each transfer counted once).
     After writing heights elsewhere, call :meth:`wake` (those cells),
     :meth:`wake_changed` (compares with what this stage left) or :meth:`wake_all`.
+    Every method takes an optional ``state`` (an :class:`AvalancheState` of
+    :meth:`new_state`): the simulator keeps one per simulation state and passes it; without
+    it the object's own :attr:`state` is used.
     """
 
     def __init__(self, container, tan_repose: float, gravity=LEVEL_GRAVITY,
@@ -492,16 +537,10 @@ class Avalanche:
         if courant > 1.0:
             raise ValueError(f"courant: must be in (0, 1], got {courant!r}")
         self.courant = courant
+        self.tan_repose = _positive("tan_repose", tan_repose)
         n = self.n
         self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int64)
         self._dist = np.asarray(cells.distance, dtype=np.float64)
-        self._b = np.zeros(n)
-        self._thr = np.zeros(8)
-        self._tan = None
-        self._tipped = False
-        self._mark = np.zeros(n, dtype=np.int64)
-        self._lists = np.zeros((2, n), dtype=np.int64)
-        self._state = np.array([0, 0, 1], dtype=np.int64)    # list in use, count, epoch
         self._flux = np.zeros((n, 8))
         self._rate = np.zeros(n)
         self._hup = np.zeros(n)
@@ -511,45 +550,51 @@ class Avalanche:
         self._order = np.zeros(n, dtype=np.int64)
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
-        self._snap = np.zeros(n)
-        self._snap_valid = False           # the heights this stage last left, once it ran
         self._unblocked = np.zeros(n, dtype=np.bool_)
         self._record = np.zeros((1, 8))
         self.substeps = 0
         self.elapsed = 0.0
-        self.set_gravity(gravity, tan_repose)
+        self.state = self.new_state(gravity)
+
+    def new_state(self, gravity=LEVEL_GRAVITY) -> AvalancheState:
+        """A fresh state under ``gravity``, every cell awake."""
+        st = AvalancheState(self.n)
+        self.set_gravity(gravity, state=st)
+        return st
+
+    def _st(self, state):
+        return self.state if state is None else state
 
     # -- configuration -----------------------------------------------------------------
-    def set_gravity(self, gravity, tan_repose: float | None = None):
+    def set_gravity(self, gravity, tan_repose: float | None = None, state=None):
         """New gravity (container frame, any length > 0) and, if given, tan(angle of
         repose); recomputes the bottom b and the thresholds and wakes every cell.
         ValueError naming the argument for bad input (nothing changes then). A container
         tipped past ``TIPPED_OVER_DEG`` has no bottom: the stage then does nothing."""
+        st = self._st(state)
         g = unit_gravity(gravity)
-        tan_t = self._tan if tan_repose is None else _positive("tan_repose", tan_repose)
+        tan_t = self.tan_repose if tan_repose is None else _positive("tan_repose", tan_repose)
         cells = self.container.cells
         b = bottom_elevation(g, cells.x, cells.y, self.container.centre, vectors=True,
                              unit=True)
         if b is None:
-            self._tipped = True
+            st.tipped = True
         else:
             thr = repose_thresholds(-g, self.dx, tan_t)
-            self._tipped = False
-            self._b[...] = b
-            self._thr[...] = thr
-        self._gravity = g
-        self._tan = tan_t
-        self.wake_all()
+            st.tipped = False
+            st.b[...] = b
+            st.thr[...] = thr
+        st.gravity = g
+        st.tan = tan_t
+        self.wake_all(st)
 
-    @property
-    def thresholds(self) -> np.ndarray:
+    def thresholds(self, state=None) -> np.ndarray:
         """T (8,) (m), the largest stable potential drop per offset (a copy)."""
-        return self._thr.copy()
+        return self._st(state).thr.copy()
 
-    @property
-    def bottom(self) -> np.ndarray:
+    def bottom(self, state=None) -> np.ndarray:
         """b (n,) (m), the tilted bottom this stage uses (a copy)."""
-        return self._b.copy()
+        return self._st(state).b.copy()
 
     @property
     def tolerance(self) -> float:
@@ -559,32 +604,35 @@ class Avalanche:
     @property
     def tipped(self) -> bool:
         """True when gravity has no bottom to rest on (the stage does nothing)."""
-        return self._tipped
+        return self.state.tipped
 
     # -- the awake cells -----------------------------------------------------------------
     @property
     def n_awake(self) -> int:
-        """How many cells the next substep visits."""
-        return int(self._state[1])
+        """How many cells the next substep visits (own state)."""
+        return self.state.n_awake
 
     @property
     def settled(self) -> bool:
-        """True when every cell sleeps (no pair over threshold outside blocked areas)."""
-        return self._state[1] == 0
+        """True when every cell sleeps (own state)."""
+        return self.state.settled
 
-    def awake(self) -> np.ndarray:
+    def awake(self, state=None) -> np.ndarray:
         """Indices of the awake cells (a copy, in list order)."""
-        return self._lists[self._state[0], :self._state[1]].copy()
+        st = self._st(state)
+        return st.lists[st.counters[0], :st.counters[1]].copy()
 
-    def wake_all(self):
+    def wake_all(self, state=None):
         """Wake every cell (after writing heights everywhere or changing gravity)."""
-        self._state[2] += 1
-        self._mark[:] = self._state[2]
-        self._lists[self._state[0], :] = np.arange(self.n)
-        self._state[1] = self.n
+        st = self._st(state)
+        st.counters[2] += 1
+        st.mark[:] = st.counters[2]
+        st.lists[st.counters[0], :] = np.arange(self.n)
+        st.counters[1] = self.n
 
-    def wake(self, where):
+    def wake(self, where, state=None):
         """Wake cells and their 8 neighbours: ``where`` a bool cell mask (n,) or indices."""
+        st = self._st(state)
         w = np.asarray(where)
         if w.dtype == np.bool_:
             if w.shape != (self.n,):
@@ -596,20 +644,20 @@ class Avalanche:
                            or w.min() < 0 or w.max() >= self.n):
                 raise ValueError(f"where: cell indices must be integers in [0, {self.n})")
             idx = w.reshape(-1)
-        _wake(idx.astype(np.int64), self._nb, self._mark, self._lists, self._state)
+        _wake(idx.astype(np.int64), self._nb, st.mark, st.lists, st.counters)
 
-    def wake_changed(self, h) -> int:
+    def wake_changed(self, h, state=None) -> int:
         """Wake the cells whose height differs from what this stage last left (and their
         neighbours) and remember the new heights; one pass over all cells. Returns how many
         differed. Before the first step there is nothing to compare with: it wakes all."""
+        st = self._st(state)
         h = self._check_h(h)
-        if not self._snap_valid:
-            self._snap[...] = h
-            self._snap_valid = True
-            self.wake_all()
+        if not st.snap_valid:
+            st.snap[...] = h
+            st.snap_valid = True
+            self.wake_all(st)
             return self.n
-        return int(_wake_changed(h, self._snap, self._nb, self._mark, self._lists,
-                                 self._state))
+        return int(_wake_changed(h, st.snap, self._nb, st.mark, st.lists, st.counters))
 
     # -- one frame -----------------------------------------------------------------------
     def _check_h(self, h):
@@ -621,7 +669,7 @@ class Avalanche:
             raise ValueError("h: must be a contiguous, writeable array (it is changed in place)")
         return h
 
-    def step(self, h, dt: float, blocked=None, record: bool = False) -> float:
+    def step(self, h, dt: float, blocked=None, record: bool = False, state=None) -> float:
         """Advance ``dt`` seconds on the cell vector ``h`` (m, changed in place).
 
         ``blocked``: optional bool cell mask (n,): cells that neither give nor receive in
@@ -630,6 +678,7 @@ class Avalanche:
         Returns the volume moved (m^3). Sets :attr:`substeps` and :attr:`elapsed` (s
         simulated before everything slept, or dt). ValueError naming the argument for bad
         input (nothing changes then)."""
+        st = self._st(state)
         h = self._check_h(h)
         dt = _positive("dt", dt)
         if blocked is None:
@@ -644,16 +693,16 @@ class Avalanche:
                 self._record = np.zeros((self.n, 8))
             else:
                 self._record[...] = 0.0
-        if not self._snap_valid:
-            self._snap[...] = h
-            self._snap_valid = True
-        if self._tipped or self._state[1] == 0:
+        if not st.snap_valid:
+            st.snap[...] = h
+            st.snap_valid = True
+        if st.tipped or st.counters[1] == 0:
             self.substeps, self.elapsed = 0, 0.0
             return 0.0
-        moved, nsub, t = _frame(h, self._b, self._nb, self._dist, self._thr, _OPPOSITE, blk,
-                                self._mark, self._lists, self._state, self._flux, self._rate,
+        moved, nsub, t = _frame(h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk,
+                                st.mark, st.lists, st.counters, self._flux, self._rate,
                                 self._hup, self._cap_out, self._cap_in, self._indeg, self._order,
-                                self._keep, self._changed, self._snap,
+                                self._keep, self._changed, st.snap,
                                 self._record, dt, self.dx, self.speed_coefficient,
                                 STANDARD_GRAVITY, self.courant, self.tolerance, record)
         self.substeps = int(nsub)
@@ -667,5 +716,20 @@ class Avalanche:
         return self._record.copy()
 
 
-__all__ = ["Avalanche", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",
-           "STANDARD_GRAVITY", "repose_thresholds"]
+def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
+    """The avalanche stage of a frame: after the collapse model, every face left steeper
+    than repose against the current gravity relaxes (module docstring) for ``dt`` seconds,
+    outside ``blocked`` (the cells of a collapse in progress). Returns the volume moved
+    (m^3); 0 when the scene has no avalanche."""
+    kernel, st = scene.avalanche, state.avalanche
+    if kernel is None:
+        return 0.0
+    if st.source is not state.orientation:           # gravity changed: new thresholds
+        kernel.set_gravity(state.orientation.gravity, state=st)
+        st.source = state.orientation
+    kernel.wake_changed(state.h, st)                  # what slide, collapse, pour wrote
+    return kernel.step(state.h, dt, blocked=blocked, state=st)
+
+
+__all__ = ["Avalanche", "AvalancheState", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",
+           "STANDARD_GRAVITY", "avalanche_stage", "repose_thresholds"]

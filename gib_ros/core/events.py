@@ -63,8 +63,9 @@ class StepResult:
     events: collapses started in this step (CollapseEvent) and, when the step poured
     material over the rim, one SpillEvent; spilled_volume: m^3 poured over the rim in
     this step; moved: whether any height changed; volume: m^3 left in the container;
-    idle: the step found nothing to do and skipped the work; slid_volume and
-    collapsed_volume: m^3 the manipulation TS (§II.B) and the collapse model moved.
+    idle: the step found nothing to do and skipped the work; slid_volume,
+    collapsed_volume and avalanche_volume: m^3 the manipulation TS (§II.B), the collapse
+    model and the avalanche stage moved.
     """
 
     events: list = field(default_factory=list)
@@ -74,3 +75,4 @@ class StepResult:
     idle: bool = False
     slid_volume: float = 0.0
     collapsed_volume: float = 0.0
+    avalanche_volume: float = 0.0

@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .avalanche import Avalanche
 from .collapse import resolve_options
 from .collapse_models import COLLAPSE_MODELS, DEFAULT_COLLAPSE_MODEL
 from .container import Container, regular_polygon
 from .errors import SceneError
 from .material import Material, material_from
-from .validate import choice, finite_number, mapping, vector2
+from .validate import choice, finite_number, mapping, short_repr, vector2
 
 #: Volume (m^3) of a preset initial scene that gives none (0.3 l, about 180 g of fried rice).
 INITIAL_VOLUME = 3.0e-4
@@ -36,6 +37,7 @@ DEFAULTS = {
     "material": "fried_rice",
     "collapse_model": DEFAULT_COLLAPSE_MODEL,
     "collapse_options": {},
+    "avalanche": True,
     "initial": {"preset": "pile", "volume": INITIAL_VOLUME},
 }
 
@@ -192,7 +194,9 @@ class Scene:
 
     ``collapse_model`` names the collapse model (a key of COLLAPSE_MODELS) and
     ``collapse_options`` holds all of its options (defaults filled in); :attr:`collapse`
-    is that model bound to this scene's container.
+    is that model bound to this scene's container. ``avalanche_enabled`` (scene field
+    ``avalanche``, default true) adds the avalanche stage after the collapse model
+    (:attr:`avalanche`); false leaves the paper's model on its own.
     """
 
     spec: dict
@@ -201,12 +205,21 @@ class Scene:
     collapse_model: str
     initial: np.ndarray = field(repr=False)
     collapse_options: dict = field(default_factory=dict)
+    avalanche_enabled: bool = True
 
     @cached_property
     def collapse(self):
         """The collapse model bound to this scene (built once, on first use)."""
         return COLLAPSE_MODELS[self.collapse_model](self.container, self.material,
                                                     self.collapse_options)
+
+    @cached_property
+    def avalanche(self):
+        """The avalanche stage bound to this scene (:mod:`gib_ros.core.avalanche`), or None
+        when the scene turns it off (the paper's models on their own)."""
+        if not self.avalanche_enabled:
+            return None
+        return Avalanche(self.container, self.material.tan_repose)
 
     @classmethod
     def from_dict(cls, data: dict | None = None) -> "Scene":
@@ -223,10 +236,13 @@ class Scene:
         check_cells_across(container)
         material = material_from(spec["material"])
         options = resolve_options(COLLAPSE_MODELS[model], material, spec["collapse_options"])
+        avalanche = spec["avalanche"]
+        if not isinstance(avalanche, (bool, np.bool_)):
+            raise SceneError("avalanche", f"must be true or false, got {short_repr(avalanche)}")
         heights = initial_heights(container, spec["initial"], material)
         heights.setflags(write=False)
         return cls(spec=spec, container=container, material=material, collapse_model=model,
-                   initial=heights, collapse_options=options)
+                   initial=heights, collapse_options=options, avalanche_enabled=bool(avalanche))
 
     def to_dict(self) -> dict:
         """The plain data this scene was built from (with defaults filled in)."""

@@ -26,13 +26,16 @@ class SimState:
     ``slide_speed``: speed of the GIB over the bottom (m/s, §II.B); ``spilled``: m^3 poured
     over the rim since the start; ``initial_volume``: m^3 at the start; ``time`` (s) and
     ``frame``: simulated so far; ``settled``: the last frame changed nothing and nothing is
-    in progress, so frames are skipped until gravity changes or heights are written.
+    in progress, so frames are skipped until gravity changes or heights are written;
+    ``avalanche``: the avalanche stage's awake cells and thresholds
+    (:class:`gib_ros.core.avalanche.AvalancheState`), None when the scene has no avalanche.
     """
 
     h: np.ndarray
     orientation: Orientation
     collapse: object
     initial_volume: float
+    avalanche: object = None
     slide_speed: float = 0.0
     spilled: float = 0.0
     time: float = 0.0
@@ -48,11 +51,13 @@ class SimState:
         h = cells.gather(np.asarray(grid, dtype=float))
         return cls(h=h, orientation=orient(unit_gravity(LEVEL_GRAVITY), cells, scene.container.centre),
                    collapse=scene.collapse.new_state(),
-                   initial_volume=float(h.sum()) * scene.container.cell_area)
+                   initial_volume=float(h.sum()) * scene.container.cell_area,
+                   avalanche=None if scene.avalanche is None else scene.avalanche.new_state())
 
     def copy(self) -> "SimState":
         """An independent copy: stepping either one leaves the other as it was."""
-        return replace(self, h=self.h.copy(), collapse=self.collapse.copy())
+        return replace(self, h=self.h.copy(), collapse=self.collapse.copy(),
+                       avalanche=None if self.avalanche is None else self.avalanche.copy())
 
     def volume(self, container) -> float:
         """GIB volume in the container (m^3), eq. 1."""

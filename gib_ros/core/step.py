@@ -9,10 +9,14 @@ on a frozen :class:`gib_ros.core.scene.Scene`:
    moves the GIB over the bottom once the tilt passes the friction angle;
 3. **collapse** (§II.C or §III, the scene's collapse model from
    :data:`gib_ros.core.collapse_models.COLLAPSE_MODELS`): keeps the surface at the angle
-   of repose;
-4. **pour** (:func:`gib_ros.core.manipulation_ts.pour_stage`): what rises above the wall at
+   of repose where the model sees it (the §III TS reshapes whole cone-shaped areas);
+4. **avalanche** (:func:`gib_ros.core.avalanche.avalanche_stage`, unless the scene turns it
+   off): wherever a neighbour pair is still steeper than repose against the current
+   gravity, material passes downhill until it is not, paced in physical time, outside the
+   areas a collapse in progress owns;
+5. **pour** (:func:`gib_ros.core.manipulation_ts.pour_stage`): what rises above the wall at
    the rim pours out and is counted as spilled;
-5. **settle**: a frame that changed nothing, with nothing in progress, marks the state
+6. **settle**: a frame that changed nothing, with nothing in progress, marks the state
    settled; until gravity changes or heights are written, later frames return at once
    (``StepResult.idle``), so a settled pile in a still container costs almost nothing.
 
@@ -21,6 +25,7 @@ Bad input (dt, gravity, orientation) raises ValueError before anything changes.
 """
 from __future__ import annotations
 
+from .avalanche import avalanche_stage
 from .collapse import FrameContext
 from .events import SpillEvent, StepResult
 from .gravity import gravity_from_quaternion, orient, unit_gravity
@@ -61,17 +66,19 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
         b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
         cell_area=container.cell_area, dt=dt), state.collapse)
-    spilled = pour_stage(scene, state)                                           # 4. pour
-    moved = slid + collapse.moved
-    state.settled = (moved == 0.0 and spilled == 0.0 and not state.collapse.busy  # 5. settle
-                     and state.slide_speed == 0.0)
+    avalanche = avalanche_stage(scene, state, dt, collapse.busy_area)            # 4. avalanche
+    spilled = pour_stage(scene, state)                                           # 5. pour
+    moved = slid + collapse.moved + avalanche
+    state.settled = (moved == 0.0 and spilled == 0.0 and not state.collapse.busy  # 6. settle
+                     and state.slide_speed == 0.0
+                     and (state.avalanche is None or state.avalanche.settled))
     events = list(collapse.events)
     if spilled > 0.0:
         events.append(SpillEvent(volume=spilled, total_spilled=state.spilled,
                                  model=scene.collapse_model))
     return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
                       volume=state.volume(container), slid_volume=slid,
-                      collapsed_volume=collapse.moved)
+                      collapsed_volume=collapse.moved, avalanche_volume=avalanche)
 
 
 def _tip_out(scene, state) -> StepResult:

@@ -30,8 +30,8 @@ def excess(av, h):
     """Excess phi_i - phi_k - T (m) of every pair (n, 8), -inf where k is a wall or i holds
     nothing (only a cell holding material can be over threshold)."""
     cells = av.container.cells
-    phi = h + av.bottom
-    thr = av.thresholds
+    phi = h + av.bottom()
+    thr = av.thresholds()
     out = np.full((cells.n, 8), -np.inf)
     own = np.arange(cells.n)
     for o in range(8):
@@ -182,8 +182,8 @@ def test_every_substep_goes_downhill_and_never_overshoots(
     av = Avalanche(cont, TAN, gravity=g)
     rng = np.random.default_rng(seed + 1)
     blocked = (rng.random(cells.n) < 0.15) if with_block else None
-    b = av.bottom
-    thr = av.thresholds
+    b = av.bottom()
+    thr = av.thresholds()
     own = np.arange(cells.n)
     for _ in range(40):
         before = h.copy()
@@ -225,7 +225,7 @@ def test_a_stable_field_does_not_change_at_all():
     r = np.hypot(cells.x, cells.y)
     # phi = h + b must fall no faster than 0.9 of the threshold: a cone in phi over b
     phi = 0.02 - 0.7 * TAN * r
-    h = np.maximum(phi - av.bottom, 0.0)
+    h = np.maximum(phi - av.bottom(), 0.0)
     assert np.max(excess(av, h)) < 0.0
     frozen = h.copy()
     for dt in (1 / 240, 0.2, 1.0):
@@ -413,3 +413,18 @@ def test_shape_and_settling_time_do_not_depend_on_dt_or_the_grid():
 def test_tolerance_is_the_documented_fraction_of_dx():
     av = Avalanche(square(10), TAN)
     assert av.tolerance == SETTLE_TOLERANCE * av.dx
+
+
+@pytest.mark.parametrize("film", [1e-300, 1e-250, 5e-324])
+def test_a_film_whose_rate_underflows_still_passes_on_exactly(film):
+    """A donor whose rate h * ... underflows to 0 still scales its shares (a hypothesis run
+    through the simulator once found 1e-292 m films creating metres of rice)."""
+    cont = square(12)
+    av = Avalanche(cont, math.tan(math.radians(26.6)), gravity=(-0.866, -0.155, -0.476))
+    h = np.zeros(cont.cells.n)
+    h[::3] = film
+    h[5] = 0.02
+    v0 = h.sum()
+    for _ in range(20):
+        av.step(h, 1 / 60)
+        assert h.max() <= 0.02 and abs(h.sum() - v0) <= 1e-12 * v0
