@@ -4,10 +4,17 @@ import os
 import time
 
 import pytest
+from hypothesis import settings
 
 os.environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
+
+# Property tests explore locally and are deterministic in CI (CI=true): same examples every
+# run, no example database.
+settings.register_profile('ci', derandomize=True, database=None, print_blob=True)
+if os.environ.get('CI') == 'true':
+    settings.load_profile('ci')
 
 
 def _spin_until(executor, predicate, timeout=10.0):

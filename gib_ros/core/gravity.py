@@ -93,3 +93,60 @@ def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = Fa
     if not vectors:
         x, y = x[None, :], y[:, None]
     return (u[0] * (x - centre[0]) + u[1] * (y - centre[1])) / u[2]
+
+
+# --- Tilt input (the Wiimote/stdin bridge): robust directions, the tilt limit, a yaw-free
+# orientation. Everything here goes through unit_gravity / tilt_angle_deg above.
+
+#: Standard gravity (m/s^2): the project's one value of 1 g (CGPM 1901).
+STANDARD_GRAVITY = 9.80665  # m/s^2
+
+
+def unit_direction(v) -> np.ndarray:
+    """Unit vector along a 3-vector with finite components of any size (ValueError otherwise).
+
+    The components are first divided by the largest magnitude, so squaring them can neither
+    overflow (a component above about 1e154, e.g. an accelerometer line ``0 0 1e308``) nor
+    underflow; :func:`unit_gravity` then normalises. A zero vector raises ValueError.
+    """
+    try:
+        x, y, z = (float(c) for c in v)
+    except (TypeError, ValueError):
+        raise ValueError(f"need 3 finite numbers, got {v!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise ValueError(f"need 3 finite numbers, got {v!r}")
+    m = max(abs(x), abs(y), abs(z))
+    if m == 0.0:
+        raise ValueError(f"need a non-zero vector, got {v!r}")
+    return unit_gravity((x / m, y / m, z / m))
+
+
+def clamp_tilt(g, max_tilt_deg: float) -> np.ndarray:
+    """Unit gravity along ``g`` with its tilt (:func:`tilt_angle_deg`) limited to
+    ``max_tilt_deg`` (deg), the tilt direction kept.
+
+    Past the limit, up (``-g``) is turned back towards the container normal in its own
+    vertical plane. Upside down (no horizontal direction to keep) the +x direction is used.
+    """
+    g = unit_direction(g)
+    if tilt_angle_deg(g) <= max_tilt_deg:
+        return g
+    h = math.hypot(g[0], g[1])
+    dx, dy = (float(g[0]) / h, float(g[1]) / h) if h > 1e-12 else (-1.0, 0.0)
+    t = math.radians(max_tilt_deg)
+    return np.array((dx * math.sin(t), dy * math.sin(t), -math.cos(t)))
+
+
+def quaternion_from_gravity(g) -> tuple:
+    """Yaw-free orientation (x, y, z, w), Python floats, with ``gravity_from_quaternion(q)``
+    along ``g``: the smallest rotation R taking up (``-g``, container frame) to world +z
+    (axis up x e_z, angle acos(up_z)). Upside down it is the half turn about x.
+    """
+    ux, uy, uz = (-float(c) for c in unit_direction(g))
+    ax, ay = uy, -ux                                   # up x e_z = (uy, -ux, 0)
+    s = math.hypot(ax, ay)
+    if s < 1e-12:
+        return (0.0, 0.0, 0.0, 1.0) if uz > 0.0 else (1.0, 0.0, 0.0, 0.0)
+    half = math.atan2(s, uz) / 2.0
+    k = math.sin(half) / s
+    return (ax * k, ay * k, 0.0, math.cos(half))

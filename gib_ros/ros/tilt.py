@@ -1,32 +1,38 @@
-"""Tilt arithmetic and parsing for the Wiimote bridge (pure Python, no ROS).
+"""The Wiimote bridge's input side (pure Python, no ROS): stdin line parsing, the pace, and
+the Imu filter. The tilt maths (directions, the clamp, the published orientation) is the
+core's, in :mod:`gib_ros.core.gravity`.
 
-Everything goes through the *up vector* ``u``: the unit vector pointing up (against gravity)
-in the container frame. An accelerometer fixed to the container reads ``a = g * u`` at rest
-(m/s^2, gravity included), so a reading's direction *is* the tilt: the bridge publishes an
-orientation with ``gravity_from_quaternion(q) == -a / |a|``.
+Everything is a unit *gravity* vector ``g`` in the container frame. An accelerometer fixed
+to the container reads ``a = -|g| g`` at rest (m/s^2, gravity included: flat, +z reads +1 g),
+so a reading's direction is the tilt: the bridge publishes an orientation with
+``gravity_from_quaternion(q) == -a / |a|``.
 
 * stdin ``roll pitch`` (two numbers, degrees) are REP 103 angles, the core's convention
-  (``gib_ros.core.tilt_from_gravity``): R = Ry(pitch) Rx(roll). Positive roll (about +x)
-  raises the +y edge, so material slides towards -y; positive pitch (about +y) lowers the
-  +x edge, so it slides towards +x.
+  (:func:`gib_ros.core.quaternion_from_tilt`): R = Ry(pitch) Rx(roll). Positive roll (about
+  +x) raises the +y edge, so material slides towards -y; positive pitch (about +y) lowers
+  the +x edge, so it slides towards +x.
 * stdin ``ax ay az`` (three numbers, any unit) and sensor_msgs/Imu use the direction.
   :func:`roll_pitch_from_accel` gives wiiuse's angles of such a reading for the logs:
   roll = atan2(ax, sqrt(ay^2 + az^2)) (elevation of the +x axis), pitch = atan2(ay,
   sqrt(ax^2 + az^2)) (elevation of +y). They are not REP 103 angles: wiiuse's roll about the
   Wiimote's long axis raises its x side, which is a negative REP 103 pitch.
 
-Yaw is not observable; the published orientation is the smallest rotation taking ``u`` to
-world up (+z). The total tilt (angle between the container normal and the vertical) is
-clamped to ``max_tilt_deg`` keeping its direction.
+Yaw is not observable; the published orientation is the core's yaw-free
+:func:`~gib_ros.core.gravity.quaternion_from_gravity`, the total tilt clamped with
+:func:`~gib_ros.core.gravity.clamp_tilt`.
 """
 import math
 import re
 import time
 from dataclasses import dataclass
 
-G0 = 9.80665  # m/s^2, standard gravity
-LEVEL = (0.0, 0.0, 1.0)
+from gib_ros.core.gravity import (STANDARD_GRAVITY, gravity_from_quaternion,
+                                  quaternion_from_tilt, unit_direction)
+
 _SEP = re.compile(r'[\s,;]+')
+
+#: Longest stdin line (bytes) read as one; a longer one is reported and skipped whole.
+MAX_LINE_BYTES = 4096
 
 
 @dataclass(frozen=True)
@@ -36,20 +42,25 @@ class TiltLine:
     kind: str
     values: tuple
 
-    def up(self):
+    def gravity(self):
+        """Unit gravity (container frame) this line asks for."""
         if self.kind == 'tilt':
-            return up_from_roll_pitch(*self.values)
-        return normalize(self.values)
+            return gravity_from_quaternion(*quaternion_from_tilt(*self.values))
+        return -unit_direction(self.values)
 
 
 def parse_tilt_line(line):
-    """Parse one stdin line.
+    """Parse one stdin line (str, or bytes decoded as UTF-8 with bad bytes replaced).
 
     Returns None for a blank line or a comment (``#`` to end of line is ignored), a
     :class:`TiltLine` for two numbers (roll, pitch in degrees) or three numbers (an
     accelerometer reading, any unit, only its direction counts). Numbers may be separated by
     spaces, commas or semicolons. Raises ValueError with the reason for anything else.
     """
+    if isinstance(line, (bytes, bytearray)):
+        if len(line) > MAX_LINE_BYTES:
+            raise ValueError('line longer than %d bytes' % MAX_LINE_BYTES)
+        line = bytes(line).decode('utf-8', errors='replace')
     text = line.split('#', 1)[0].strip()
     if not text:
         return None
@@ -57,26 +68,57 @@ def parse_tilt_line(line):
     try:
         nums = tuple(float(f) for f in fields)
     except ValueError:
-        raise ValueError('not a number in %r' % text) from None
+        raise ValueError('not a number in %r' % _short(text)) from None
     if not all(math.isfinite(v) for v in nums):
-        raise ValueError('non-finite value in %r' % text)
+        raise ValueError('non-finite value in %r' % _short(text))
     if len(nums) == 2:
         if any(abs(v) > 90.0 for v in nums):
-            raise ValueError('roll and pitch must lie in [-90, 90] degrees, got %r' % text)
+            raise ValueError('roll and pitch must lie in [-90, 90] degrees, got %r'
+                             % _short(text))
         return TiltLine('tilt', nums)
     if len(nums) == 3:
-        if math.sqrt(sum(v * v for v in nums)) < 1e-9:
+        if not any(nums):
             raise ValueError('zero accelerometer reading')
         return TiltLine('accel', nums)
     raise ValueError('expected 2 numbers (roll pitch, deg) or 3 (ax ay az), got %d'
                      % len(nums))
 
 
-def normalize(v):
-    n = math.sqrt(sum(c * c for c in v))
-    if not math.isfinite(n) or n < 1e-12:
-        raise ValueError('cannot normalize %r' % (tuple(v),))
-    return tuple(c / n for c in v)
+def _short(text, n=60):
+    return text if len(text) <= n else text[:n] + '...'
+
+
+def iter_lines(read, max_bytes=MAX_LINE_BYTES):
+    """Lines (bytes, newline dropped) from ``read()``, which returns the next chunk of bytes
+    (b'' at the end), e.g. ``functools.partial(os.read, fd, 65536)``.
+
+    A line longer than ``max_bytes`` comes out as its first ``max_bytes + 1`` bytes (so
+    :func:`parse_tilt_line` refuses it) and the rest of it, up to its newline, is dropped:
+    memory stays bounded whatever arrives. A last line without a newline is yielded too.
+    """
+    buf = b''
+    dropping = False
+    while True:
+        chunk = read()
+        if not chunk:
+            break
+        buf += chunk
+        while True:
+            i = buf.find(b'\n')
+            if i < 0:
+                break
+            line, buf = buf[:i], buf[i + 1:]
+            if dropping:
+                dropping = False
+            else:
+                yield line[:max_bytes + 1]
+        if len(buf) > max_bytes:
+            if not dropping:
+                yield buf[:max_bytes + 1]
+                dropping = True
+            buf = b''
+    if buf and not dropping:
+        yield buf
 
 
 def roll_pitch_from_accel(ax, ay, az):
@@ -85,68 +127,18 @@ def roll_pitch_from_accel(ax, ay, az):
             math.degrees(math.atan2(ay, math.hypot(ax, az))))
 
 
-def up_from_roll_pitch(roll_deg, pitch_deg):
-    """Up vector for REP 103 roll, pitch (deg): R^T e_z with R = Ry(pitch) Rx(roll).
-
-    Positive roll raises the +y edge (material slides towards -y); positive pitch lowers
-    the +x edge (towards +x). Same as ``gib_ros.core.gravity.quaternion_from_tilt``.
-    """
-    r, p = math.radians(roll_deg), math.radians(pitch_deg)
-    return (-math.sin(p), math.sin(r) * math.cos(p), math.cos(r) * math.cos(p))
-
-
-def roll_pitch_from_up(up):
-    """REP 103 (roll, pitch) in degrees of an up vector (the core's tilt_from_gravity)."""
-    ux, uy, uz = normalize(up)
-    return (math.degrees(math.atan2(uy, uz)), math.degrees(math.atan2(-ux, math.hypot(uy, uz))))
-
-
-def tilt_deg(up):
-    """Total tilt: angle between the container normal and the vertical, degrees."""
-    return math.degrees(math.acos(max(-1.0, min(1.0, normalize(up)[2]))))
-
-
-def clamp_up(up, max_tilt_deg):
-    """Limit the total tilt of ``up`` to ``max_tilt_deg``, keeping the tilt direction."""
-    ux, uy, uz = normalize(up)
-    if tilt_deg((ux, uy, uz)) <= max_tilt_deg:
-        return (ux, uy, uz)
-    h = math.hypot(ux, uy)
-    dx, dy = (ux / h, uy / h) if h > 1e-12 else (1.0, 0.0)
-    t = math.radians(max_tilt_deg)
-    return (dx * math.sin(t), dy * math.sin(t), math.cos(t))
-
-
-def quaternion_from_up(up):
-    """Orientation (x, y, z, w) of the container in a z-up world, yaw-free.
-
-    The smallest rotation R with R @ up == (0, 0, 1): axis up x z, angle acos(up_z).
-    """
-    ux, uy, uz = normalize(up)
-    ax, ay = uy, -ux                      # up x e_z = (uy, -ux, 0)
-    s = math.hypot(ax, ay)
-    if s < 1e-12:
-        return (0.0, 0.0, 0.0, 1.0) if uz > 0 else (1.0, 0.0, 0.0, 0.0)
-    angle = math.atan2(s, uz)
-    k = math.sin(angle / 2.0) / s
-    return (ax * k, ay * k, 0.0, math.cos(angle / 2.0))
-
-
-def pose_quaternion(up, max_tilt_deg):
-    """Clamp and convert: the orientation the bridge publishes for ``up``."""
-    return quaternion_from_up(clamp_up(up, max_tilt_deg))
-
-
 class ImuTiltFilter:
     """Tilt from sensor_msgs/Imu linear_acceleration (m/s^2, gravity included, z ~ +g flat).
 
     ``axis_signs`` multiplies each axis first (Wiimote libraries disagree on signs). A reading
-    whose magnitude is off 1 g by more than ``tolerance`` (a fraction of g) comes from shaking
-    and is rejected; accepted readings feed a first-order low-pass filter on the direction:
-    ``u <- normalize((1 - alpha) * u + alpha * u_new)`` (alpha = 1: no filtering).
+    whose magnitude is off 1 g (``g``, m/s^2) by more than ``tolerance`` (a fraction of g, not
+    m/s^2) comes from shaking and is rejected; accepted readings feed a first-order low-pass
+    filter on the direction: ``g <- unit((1 - alpha) * g + alpha * g_new)`` (alpha = 1: no
+    filtering). :attr:`gravity` is the filtered unit gravity, None before the first reading.
     """
 
-    def __init__(self, alpha=0.3, tolerance=0.15, axis_signs=(1.0, 1.0, 1.0), g=G0):
+    def __init__(self, alpha=0.3, tolerance=0.15, axis_signs=(1.0, 1.0, 1.0),
+                 g=STANDARD_GRAVITY):
         if not 0.0 < alpha <= 1.0:
             raise ValueError('alpha must lie in (0, 1]')
         if tolerance <= 0.0:
@@ -155,38 +147,47 @@ class ImuTiltFilter:
             raise ValueError('axis_signs needs 3 values')
         self.alpha, self.tolerance, self.g = float(alpha), float(tolerance), float(g)
         self.axis_signs = tuple(float(s) for s in axis_signs)
-        self.up = None
+        self.gravity = None
         self.accepted = 0
         self.rejected = 0
 
     def update(self, ax, ay, az):
         """Feed one reading. Returns None if accepted, else the reason it was rejected."""
-        a = tuple(s * v for s, v in zip(self.axis_signs, (ax, ay, az)))
-        if not all(math.isfinite(v) for v in a):
-            self.rejected += 1
-            return 'non-finite acceleration %r' % (a,)
-        mag = math.sqrt(sum(v * v for v in a))
-        if abs(mag - self.g) > self.tolerance * self.g:
-            self.rejected += 1
-            return ('|a| = %.2f m/s^2 is more than %.0f%% off 1 g (shaking)'
-                    % (mag, 100 * self.tolerance))
-        u = normalize(a)
-        if self.up is None:
-            self.up = u
+        reason = self._update(tuple(s * float(v) for s, v in zip(self.axis_signs, (ax, ay, az))))
+        if reason is None:
+            self.accepted += 1
         else:
-            b = self.alpha
-            self.up = normalize(tuple((1.0 - b) * p + b * c for p, c in zip(self.up, u)))
-        self.accepted += 1
+            self.rejected += 1
+        return reason
+
+    def _update(self, a):
+        if not all(math.isfinite(v) for v in a):
+            return 'non-finite acceleration %r' % (a,)
+        mag = math.hypot(*a)
+        if abs(mag - self.g) > self.tolerance * self.g:
+            return ('|a| = %.3g m/s^2 is more than %.0f%% off 1 g (shaking)'
+                    % (mag, 100 * self.tolerance))
+        new = -unit_direction(a)
+        if self.gravity is None:
+            self.gravity = new
+            return None
+        b = self.alpha
+        try:
+            self.gravity = unit_direction((1.0 - b) * self.gravity + b * new)
+        except ValueError:        # exactly opposite the filtered direction: no mean
+            return 'reading opposite to the filtered direction'
         return None
 
 
 def play_lines(lines, on_tilt, on_bad, period_s, sleep=time.sleep, should_stop=None):
-    """Feed ``lines`` (an iterable of str) to ``on_tilt(TiltLine)`` at a steady pace.
+    """Feed ``lines`` (an iterable of str or bytes) to ``on_tilt(TiltLine)`` at a steady pace.
 
     After each accepted data line it waits ``period_s`` before reading the next one, so a
     piped file plays back at one line per ``period_s`` instead of all at once; blank and
-    comment lines cost no time. A bad line calls ``on_bad(lineno, reason)`` (1-based) and is
-    skipped. Returns the number of accepted lines when the input ends (or ``should_stop()``).
+    comment lines cost no time. A bad line, or any exception from parsing it or from
+    ``on_tilt``, calls ``on_bad(lineno, reason)`` (1-based) and the line is skipped: one line
+    never ends the reading. Errors of the stream itself (``lines`` raising) propagate.
+    Returns the number of accepted lines when the input ends (or ``should_stop()``).
     """
     n = 0
     for lineno, line in enumerate(lines, start=1):
@@ -194,12 +195,12 @@ def play_lines(lines, on_tilt, on_bad, period_s, sleep=time.sleep, should_stop=N
             break
         try:
             parsed = parse_tilt_line(line)
-        except ValueError as exc:
-            on_bad(lineno, str(exc))
+            if parsed is None:
+                continue
+            on_tilt(parsed)
+        except Exception as exc:  # noqa: BLE001 - a line must never end the reading
+            on_bad(lineno, str(exc) or type(exc).__name__)
             continue
-        if parsed is None:
-            continue
-        on_tilt(parsed)
         n += 1
         if period_s > 0:
             sleep(period_s)
