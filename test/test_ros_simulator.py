@@ -9,15 +9,30 @@ rclpy = pytest.importorskip('rclpy')
 
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rcl_interfaces.msg import Log  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
+                       ReliabilityPolicy)
 from sensor_msgs.msg import Image  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from gib_ros.core import Scene, Simulator, quaternion_from_tilt  # noqa: E402
 from gib_ros.ros import convert, params  # noqa: E402
-from gib_ros.ros.simulator_node import (QOS_EVENTS, QOS_GRID_INFO,  # noqa: E402
-                                        make_simulator_node)
+from gib_ros.ros.simulator_node import GibSimulatorNode, make_simulator_node  # noqa: E402
+
+# The tests' own QoS, as the README promises them to a user (not the module's constants).
+FIELD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE)
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                        reliability=ReliabilityPolicy.RELIABLE)
+GRID_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+POSE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE)
 
 EVENT_FIELDS = {'kind', 'id', 'stamp', 'x', 'y', 'apex_height', 'radius', 'ratio', 'volume',
                 'steps', 'model'}
@@ -30,16 +45,17 @@ class Probe:
         self.node = rclpy.create_node(name, namespace=namespace, context=ctx)
         executor.add_node(self.node)
         self.fields, self.events, self.infos = [], [], []
-        self.node.create_subscription(Image, 'gib/height_field', self.fields.append, 10)
+        self.node.create_subscription(Image, 'gib/height_field', self.fields.append,
+                                      FIELD_QOS)
         self.node.create_subscription(String, 'gib/collapse_events',
                                       lambda m: self.events.append(json.loads(m.data)),
-                                      QOS_EVENTS)
-        self.pose_pub = self.node.create_publisher(PoseStamped, 'container/pose', 10)
+                                      EVENTS_QOS)
+        self.pose_pub = self.node.create_publisher(PoseStamped, 'container/pose', POSE_QOS)
 
     def listen_grid_info(self):
         self.node.create_subscription(String, 'gib/grid_info',
                                       lambda m: self.infos.append(json.loads(m.data)),
-                                      QOS_GRID_INFO)
+                                      GRID_INFO_QOS)
 
     def send(self, q):
         self.pose_pub.publish(convert.pose_stamped(q))
@@ -302,3 +318,174 @@ def test_resolution_auto_picks_the_cores_choice(ros_context):
         assert node.simulator.container.resolution != pytest.approx(0.013)
     finally:
         node.destroy_node()
+
+
+def test_publishers_have_the_documented_qos(ros_context, executor, spin_until):
+    node = make_simulator_node({}, context=ros_context, namespace='/qos')
+    executor.add_node(node)
+    want = {'/qos/gib/height_field': (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 5),
+            '/qos/gib/grid_info': (ReliabilityPolicy.RELIABLE,
+                                   DurabilityPolicy.TRANSIENT_LOCAL, 1),
+            '/qos/gib/collapse_events': (ReliabilityPolicy.RELIABLE,
+                                         DurabilityPolicy.VOLATILE, 200)}
+    for topic, (rel, dur, depth) in want.items():
+        assert spin_until(executor, lambda: node.get_publishers_info_by_topic(topic))
+        q = node.get_publishers_info_by_topic(topic)[0].qos_profile
+        assert (q.reliability, q.durability) == (rel, dur), topic
+        assert q.history in (HistoryPolicy.KEEP_LAST, HistoryPolicy.UNKNOWN)
+    subs = node.get_subscriptions_info_by_topic
+    assert spin_until(executor, lambda: subs('/qos/container/pose'))
+    sub = subs('/qos/container/pose')[0].qos_profile
+    assert sub.reliability == ReliabilityPolicy.BEST_EFFORT
+
+
+@pytest.fixture
+def south_file(tmp_path, default_sim):
+    """A 5 mm layer on the rows of smallest y only (y < -0.04 m): level it stays put, and
+    flipped rows would put it north."""
+    c = default_sim.container
+    ys = c.origin[1] + c.resolution * np.arange(c.ny)
+    h = np.where(c.mask & (ys[:, None] < -0.04), 0.005, 0.0)
+    path = tmp_path / 'south.npy'
+    np.save(path, h)
+    return str(path), h
+
+
+def _raw_rows(msg):
+    """The image as rows of float32, read here from the bytes (not with convert)."""
+    assert msg.encoding == '32FC1' and not msg.is_bigendian
+    rows = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(msg.height, msg.step)
+    return rows[:, :4 * msg.width].copy().view('<f4')
+
+
+def test_image_row_0_is_the_smallest_y(ros_context, executor, spin_until, south_file):
+    path, h = south_file
+    node = make_simulator_node({'initial_heights': path}, context=ros_context)
+    probe = Probe(ros_context, executor)
+    probe.listen_grid_info()
+    executor.add_node(node)
+    assert spin_until(executor, lambda: probe.fields and probe.infos)
+    img, info = _raw_rows(probe.fields[-1]), probe.infos[-1]
+    c = node.simulator.container
+    assert np.array_equal(np.nan_to_num(img), h.astype('<f4'))
+    assert np.isnan(img[~c.mask]).all()
+    ys = info['origin'][1] + info['resolution'] * np.arange(info['height'])
+    mass = np.nan_to_num(img).sum(axis=1)
+    assert (mass * ys).sum() / mass.sum() < -0.04      # the layer is where y is smallest
+
+
+def test_integers_for_float_parameters_at_start_up(ros_context):
+    """parameter_overrides as rclpy gets them from a params file: plain ints."""
+    node = GibSimulatorNode(context=ros_context, parameter_overrides=[
+        Parameter('rate_hz', value=30), Parameter('keepalive_s', value=2),
+        Parameter('container.shape', value='polygon'),
+        Parameter('container.vertices', value=[-1, -1, 1, -1, 1, 1, -1, 1]),
+        Parameter('resolution', value=1)])
+    try:
+        v = node.values
+        assert v['rate_hz'] == 30.0 and type(v['rate_hz']) is float
+        assert type(node.get_parameter('keepalive_s').value) is float
+        assert node.get_parameter('container.vertices').type_ == Parameter.Type.DOUBLE_ARRAY
+        assert node.simulator.container.n_cells == 4
+    finally:
+        node.destroy_node()
+
+
+def test_integers_for_float_parameters_at_run_time(ros_context, executor, spin_until):
+    node = make_simulator_node({}, context=ros_context, namespace='/ints')
+    executor.add_node(node)
+    assert node.set_parameters([Parameter('rate_hz', value=120)])[0].successful
+    assert node.get_parameter('rate_hz').value == 120.0
+    assert type(node.values['rate_hz']) is float
+    assert not node.set_parameters([Parameter('rate_hz', value=5000)])[0].successful
+    assert not node.set_parameters([Parameter('container.sides', value=8.0)])[0].successful
+    # over the wire, as `ros2 param set /ints/gib_simulator keepalive_s 3` sends it
+    client_node = rclpy.create_node('param_client', context=ros_context)
+    executor.add_node(client_node)
+    client = client_node.create_client(SetParameters, '/ints/gib_simulator/set_parameters')
+    assert spin_until(executor, client.service_is_ready)
+    req = SetParameters.Request(parameters=[ParameterMsg(
+        name='keepalive_s', value=ParameterValue(type=ParameterType.PARAMETER_INTEGER,
+                                                 integer_value=3))])
+    future = client.call_async(req)
+    assert spin_until(executor, future.done)
+    assert future.result().results[0].successful, future.result().results[0].reason
+    assert node.values['keepalive_s'] == 3.0 and type(node.values['keepalive_s']) is float
+
+
+def test_initial_heights_changed_at_run_time_replace_the_heights(ros_context, executor,
+                                                                 layer_file, south_file):
+    node = make_simulator_node({}, context=ros_context)
+    executor.add_node(node)
+    for _ in range(3):
+        node.step_once()
+    assert node.set_parameters([Parameter('initial_heights', value=layer_file)])[0].successful
+    assert np.array_equal(node.simulator.heights, np.load(layer_file))      # same grid
+    path, h = south_file
+    assert node.set_parameters([Parameter('initial_heights', value=path)])[0].successful
+    assert np.array_equal(node.simulator.heights, h)
+    node.step_once()
+    assert node.set_parameters([Parameter('initial_heights', value='')])[0].successful
+    assert node.simulator.volume == pytest.approx(Simulator(Scene.from_dict(
+        params.scene_dict(params.defaults()))).volume)
+
+
+def test_a_bad_scene_is_refused_with_the_cores_reason(ros_context, executor, tmp_path):
+    node = make_simulator_node({}, context=ros_context)
+    executor.add_node(node)
+    sim = node.simulator
+    np.save(tmp_path / 'neg.npy', -np.ones(sim.heights.shape))
+    r = node.set_parameters([Parameter('initial_heights', value=str(tmp_path / 'neg.npy'))])[0]
+    assert not r.successful and 'initial_heights' in r.reason and 'negative' in r.reason
+    assert node.simulator is sim and node.get_parameter('initial_heights').value == ''
+
+
+def test_a_rate_change_retimes_the_timer(ros_context, executor, spin_until):
+    node = make_simulator_node({'rate_hz': 1.0}, context=ros_context)
+    executor.add_node(node)
+    assert node.set_parameters([Parameter('rate_hz', value=500.0)])[0].successful
+    assert node._timer.timer_period_ns == 2_000_000        # as rcl has it
+    s0 = node.steps
+    # at the old 1 Hz this would take 30 s; the timeout only bounds a broken build
+    assert spin_until(executor, lambda: node.steps >= s0 + 30, timeout=8)
+
+
+def test_a_rate_change_restarts_a_paused_timer(ros_context, executor, spin_until):
+    node = make_simulator_node({'rate_hz': 200.0}, context=ros_context)
+    executor.add_node(node)
+    node.pause_timer()
+    assert node.set_parameters([Parameter('rate_hz', value=400.0)])[0].successful
+    s0 = node.steps
+    assert spin_until(executor, lambda: node.steps >= s0 + 5)
+
+
+def test_a_frame_change_resends_grid_info(ros_context, executor, spin_until):
+    node = make_simulator_node({}, context=ros_context)
+    probe = Probe(ros_context, executor)
+    probe.listen_grid_info()
+    executor.add_node(node)
+    assert spin_until(executor, lambda: probe.infos)
+    assert probe.infos[-1]['frame_id'] == 'container'
+    assert node.set_parameters([Parameter('frame_id', value='skillet')])[0].successful
+    assert spin_until(executor, lambda: probe.infos[-1]['frame_id'] == 'skillet')
+    assert spin_until(executor, lambda: probe.fields
+                      and probe.fields[-1].header.frame_id == 'skillet')
+
+
+@pytest.mark.parametrize('on_pose', [True, False])
+def test_step_on_pose(ros_context, executor, spin_until, on_pose):
+    node = make_simulator_node({'step_on_pose': on_pose}, context=ros_context)
+    node.pause_timer()
+    probe = Probe(ros_context, executor)
+    executor.add_node(node)
+    q = quaternion_from_tilt(0.0, 10.0)
+    assert spin_until(executor, lambda: (probe.send(q) or True) and node.gravity[0] > 0.1)
+    s0 = node.steps
+    for _ in range(5):
+        probe.send(quaternion_from_tilt(0.0, 10.0))
+    if on_pose:
+        assert spin_until(executor, lambda: node.steps >= s0 + 3)
+    else:                           # the timer is paused: a pose alone never steps
+        end = time.monotonic() + 0.5
+        spin_until(executor, lambda: time.monotonic() > end)
+        assert node.steps == s0 == 0

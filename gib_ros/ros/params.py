@@ -1,10 +1,15 @@
 """Parameters of the gib_simulator node: one table, used to declare them (with ranges and
 descriptions), to document them, and to turn their values into a core scene dict.
 
-Plain Python (no rclpy), so tests and the bench can use it directly.
+Plain Python (no rclpy), so tests and the bench can use it directly. Defaults and choices
+that the core has are read from it (gib_ros.core.scene.DEFAULTS, COLLAPSE_MODELS,
+gib_ros.core.gravity.STANDARD_GRAVITY), not copied.
 """
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from gib_ros.core.gravity import STANDARD_GRAVITY
+from gib_ros.core.scene import COLLAPSE_MODELS, DEFAULTS
 
 
 @dataclass(frozen=True)
@@ -21,6 +26,7 @@ class Spec:
 
 # Default vertices: used only when container.shape is 'polygon' (a 24 cm square pan).
 _SQUARE = [-0.12, -0.12, 0.12, -0.12, 0.12, 0.12, -0.12, 0.12]
+_CONTAINER = DEFAULTS['container']
 
 SIMULATOR_PARAMS = (
     Spec('rate_hz', 60.0, 'Simulation steps per second (dt = 1 / rate_hz).',
@@ -32,23 +38,25 @@ SIMULATOR_PARAMS = (
          scene=False),
     Spec('step_on_pose', False, 'Step once as soon as each pose arrives (latency '
          'benchmarks), in addition to the timer.', read_only=True, scene=False),
-    Spec('container.shape', 'circle', "Container bottom: 'circle' (a regular polygon of "
-         "container.sides sides) or 'polygon' (container.vertices).",
+    Spec('container.shape', _CONTAINER['shape'], "Container bottom: 'circle' (a regular "
+         "polygon of container.sides sides) or 'polygon' (container.vertices).",
          choices=('circle', 'polygon')),
-    Spec('container.radius', 0.13, 'Circle radius, m.', range=(0.005, 5.0)),
-    Spec('container.sides', 64, 'Sides of the regular polygon approximating the circle.',
-         range=(3, 4096)),
+    Spec('container.radius', float(_CONTAINER['radius']), 'Circle radius, m.',
+         range=(0.005, 5.0)),
+    Spec('container.sides', int(_CONTAINER['sides']), 'Sides of the regular polygon '
+         'approximating the circle.', range=(3, 4096)),
     Spec('container.vertices', list(_SQUARE), 'Convex polygon (shape polygon), flat list '
-         '[x0, y0, x1, y1, ...] in m, at least 3 vertices; write floats (0.0, not 0).'),
-    Spec('container.wall_height', 0.05, 'Side wall height, m; material above it spills.',
-         range=(0.001, 2.0)),
-    Spec('resolution', 0.013, 'Grid cell size, m.', range=(0.0005, 1.0)),
+         '[x0, y0, x1, y1, ...] in m, at least 3 vertices.'),
+    Spec('container.wall_height', float(DEFAULTS['wall_height']), 'Side wall height, m; '
+         'material above it spills.', range=(0.001, 2.0)),
+    Spec('resolution', float(DEFAULTS['resolution']), 'Grid cell size, m.',
+         range=(0.0005, 1.0)),
     Spec('resolution_auto', False, 'Ignore resolution and pick the coarsest grid whose '
          'settled shape is within 5 % of the reference (core resolution: auto; a second or '
          'so at start-up; needs the default scene, not initial_heights).'),
-    Spec('material', 'fried_rice', 'Material preset name (config/materials.yaml).'),
-    Spec('collapse_model', 'ts', "Collapse model: 'ts' (paper section III) or 'local' "
-         "(section II.C).", choices=('ts', 'local')),
+    Spec('material', DEFAULTS['material'], 'Material preset name (config/materials.yaml).'),
+    Spec('collapse_model', DEFAULTS['collapse_model'], "Collapse model: 'ts' (paper section "
+         "III) or 'local' (section II.C).", choices=tuple(COLLAPSE_MODELS)),
     Spec('initial_heights', '', "Path of a .npy float array (rows, cols) of heights in m "
          "(rows along y, row 0 = smallest y), or '' for the default scene (a skillet of "
          "fried rice)."),
@@ -77,9 +85,9 @@ def coerce(name, value, spec=None):
         return value
     if isinstance(spec.default, bool):
         return bool(value)
-    if isinstance(spec.default, float) and isinstance(value, int):
+    if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
-    if isinstance(spec.default, list):
+    if isinstance(spec.default, list) and isinstance(value, (list, tuple)):
         return [float(v) for v in value]
     return value
 
@@ -106,26 +114,12 @@ def check(values):
                              '[x0, y0, x1, y1, ...], got %d' % len(v))
 
 
-def load_initial_heights(path):
-    """Load the .npy named by ``initial_heights`` (ParamError naming it on failure)."""
-    import numpy as np
-    p = Path(path).expanduser()
-    if not p.is_file():
-        raise ParamError('initial_heights', 'no such file: %s' % p)
-    try:
-        a = np.load(p, allow_pickle=False)
-    except Exception as exc:  # numpy raises several types for a bad file
-        raise ParamError('initial_heights', 'cannot read %s as .npy: %s' % (p, exc)) from None
-    if a.ndim != 2 or a.dtype.kind not in 'fiu':
-        raise ParamError('initial_heights', 'needs a 2-D numeric array (rows, cols), got '
-                         '%s %s' % (a.dtype, a.shape))
-    return a.astype(float)
-
-
-def scene_dict(values, heights=None):
+def scene_dict(values):
     """The core Scene.from_dict() input for these parameter values.
 
-    ``heights`` is the loaded ``initial_heights`` array (None: the core's default scene).
+    A non-empty ``initial_heights`` is passed to the core as a path (``~`` expanded): the core
+    loads and checks it (SceneError field ``initial_heights``); '' keeps the core's default
+    initial scene.
     """
     if values['container.shape'] == 'circle':
         container = {'shape': 'circle', 'radius': float(values['container.radius']),
@@ -139,8 +133,8 @@ def scene_dict(values, heights=None):
          'resolution': 'auto' if values.get('resolution_auto') else float(values['resolution']),
          'material': values['material'],
          'collapse_model': values['collapse_model']}
-    if heights is not None:
-        d['initial'] = {'heights': heights}
+    if values.get('initial_heights'):
+        d['initial'] = str(Path(values['initial_heights']).expanduser())
     return d
 
 
@@ -177,7 +171,7 @@ BRIDGE_PARAMS = (
          'are shaking and rejected.', range=(0.001, 10.0)),
     Spec('imu.axis_signs', [1.0, 1.0, 1.0], 'Sign applied to each accelerometer axis (x, y, '
          'z), each +1 or -1: Wiimote libraries disagree.'),
-    Spec('imu.gravity', 9.80665, 'Magnitude of 1 g in the Imu unit (m/s^2).',
+    Spec('imu.gravity', STANDARD_GRAVITY, 'Magnitude of 1 g in the Imu unit (m/s^2).',
          range=(0.001, 1000.0)),
 )
 BRIDGE_SPECS = {s.name: s for s in BRIDGE_PARAMS}

@@ -28,16 +28,44 @@ def descriptor(spec):
     return d
 
 
+def as_declared_type(param, spec):
+    """``param`` (an rclpy Parameter) with an integer value made a float where ``spec``
+    declares a float (an integer array where it declares a float list): ROS users type
+    ``-p rate_hz:=30``. Anything else is returned as it is (rclpy then checks the type)."""
+    from rclpy.parameter import Parameter
+    if spec is None:
+        return param
+    if param.type_ == Parameter.Type.INTEGER and isinstance(spec.default, float):
+        return Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
+    if param.type_ == Parameter.Type.INTEGER_ARRAY and isinstance(spec.default, list):
+        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in param.value])
+    return param
+
+
 def declare_specs(node, specs):
-    """Declare every parameter of ``specs``; return {name: value} as set (overrides applied)."""
+    """Declare every parameter of ``specs``; return {name: value} as set (overrides applied).
+
+    An integer override (command line, params file or ``parameter_overrides``) of a float
+    parameter is taken as that float. Later ``set_parameters`` calls get the same treatment
+    from :func:`accept_integers_for_floats`. A value rclpy refuses raises ParamError naming
+    the parameter.
+    """
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from .params import ParamError
+    # rclpy keeps the command-line / file / constructor overrides here (no public accessor)
+    given_all = getattr(node, '_parameter_overrides', {})
     values = {}
     for spec in specs:
+        given = given_all.get(spec.name)
         try:
-            p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            if given is not None:
+                value = as_declared_type(given, spec).value
+                p = node.declare_parameter(spec.name, value, descriptor(spec),
+                                           ignore_override=True)
+            else:
+                p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            given = getattr(node, '_parameter_overrides', {}).get(spec.name)
             got = '' if given is None else ', got %r' % (given.value,)
             if isinstance(exc, InvalidParameterTypeException):
                 kind = ('a list of floats' if isinstance(spec.default, list)
@@ -49,6 +77,15 @@ def declare_specs(node, specs):
             raise ParamError(spec.name, one_line(exc)) from None
         values[spec.name] = p.value
     return values
+
+
+def accept_integers_for_floats(node, specs_by_name):
+    """Register a pre-set parameters callback that turns an integer given for a float
+    parameter into that float (``ros2 param set /gib_simulator rate_hz 30``)."""
+    def pre_set(params):
+        return [as_declared_type(p, specs_by_name.get(p.name)) for p in params]
+    node.add_pre_set_parameters_callback(pre_set)
+    return pre_set
 
 
 def overrides(values, specs_by_name):
@@ -69,34 +106,43 @@ def one_line(exc):
 def run_node(factory, prog, args=None):
     """rclpy.init, build the node with ``factory()``, spin until Ctrl-C or shutdown.
 
-    A bad parameter (or any other start-up failure) prints ``<prog>: error: <reason>`` on
-    one line to stderr and returns 2; Ctrl-C / SIGINT / SIGTERM return 0 without a traceback.
+    A bad parameter while building the node (or a bad ``--ros-args``) prints
+    ``<prog>: error: <reason>`` on one line to stderr and returns 2. SIGINT / SIGTERM return
+    0 without a traceback, including the errors rclpy raises when its signal handler shuts
+    the context down under a running spin (``failed to initialize wait set: the given context
+    is not valid``, a publish on the dead context: the shutdown race). Any other exception,
+    e.g. a bug in a callback, propagates with its traceback (exit 1).
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
     from .params import ParamError
 
+    context = rclpy.get_default_context()
     try:
         rclpy.init(args=args)
     except Exception as exc:  # bad --ros-args, unreadable params file, ...
         print('%s: error: %s' % (prog, one_line(exc)), file=sys.stderr)
         return 2
     node = None
-    rc = 0
     try:
-        node = factory()
+        try:
+            node = factory()
+        except (ParamError, ParameterException) as exc:     # start-up parameters only
+            print('%s: error: %s' % (prog, one_line(exc)), file=sys.stderr)
+            return 2
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ParamError, ParameterException, ValueError, OSError) as exc:
-        print('%s: error: %s' % (prog, one_line(exc)), file=sys.stderr)
-        rc = 2
+    except Exception:
+        if context.ok():
+            raise                   # not the shutdown race: a real error, keep the traceback
     finally:
         if node is not None:
             try:
                 node.destroy_node()
-            except Exception:
-                pass
+            except Exception:  # noqa: BLE001 - the context may already be gone
+                if context.ok():
+                    raise
         rclpy.try_shutdown()
-    return rc
+    return 0

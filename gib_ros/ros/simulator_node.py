@@ -27,14 +27,14 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from gib_ros.core import Scene, SceneError, Simulator, gravity_from_quaternion
+from gib_ros.core.gravity import LEVEL_GRAVITY
 
 from . import convert
-from .params import (SIMULATOR_PARAMS, SPECS, ParamError, check, coerce, param_for_field,
-                     load_initial_heights, scene_dict)
-from .rosutil import declare_specs, overrides, run_node
+from .params import (SIMULATOR_PARAMS, SPECS, ParamError, check, param_for_field,
+                     scene_dict)
+from .rosutil import accept_integers_for_floats, declare_specs, overrides, run_node
 
 NODE_NAME = 'gib_simulator'
-LEVEL_GRAVITY = (0.0, 0.0, -1.0)
 
 QOS_POSE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -48,13 +48,14 @@ QOS_EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
 
 
 def build_simulator(values):
-    """A core Simulator for these parameter values; ParamError naming the culprit."""
+    """A core Simulator for these parameter values; ParamError naming the culprit.
+
+    The core loads ``initial_heights`` itself; its SceneError's field is mapped to the
+    parameter (:func:`gib_ros.ros.params.param_for_field`).
+    """
     check(values)
-    heights = None
-    if values['initial_heights']:
-        heights = load_initial_heights(values['initial_heights'])
     try:
-        return Simulator(Scene.from_dict(scene_dict(values, heights)))
+        return Simulator(Scene.from_dict(scene_dict(values)))
     except SceneError as exc:
         raise ParamError(param_for_field(getattr(exc, 'field', '')),
                          getattr(exc, 'reason', str(exc))) from None
@@ -64,6 +65,27 @@ def _same_grid(a, b):
     ca, cb = a.container, b.container
     return (ca.nx == cb.nx and ca.ny == cb.ny
             and np.allclose(ca.origin, cb.origin) and np.array_equal(ca.mask, cb.mask))
+
+
+def _carry_state(old_sim, new_sim, changed):
+    """What a rebuilt simulator keeps of the old one after the parameters ``changed``.
+
+    The rule: the heights are kept when the grid is the same and ``initial_heights`` did not
+    change (a new material or collapse model goes on from the current pile); otherwise the
+    new scene's initial heights stand. (The one place of this rule in the node: a core call
+    may replace the body.)
+    """
+    if 'initial_heights' in changed or not _same_grid(old_sim, new_sim):
+        return
+    try:
+        new_sim.set_heights(old_sim.heights)
+    except SceneError:
+        pass
+
+
+def _scene_key(values):
+    return tuple((s.name, tuple(values[s.name]) if isinstance(values[s.name], list)
+                  else values[s.name]) for s in SIMULATOR_PARAMS if s.scene)
 
 
 class GibSimulatorNode(Node):
@@ -94,9 +116,11 @@ class GibSimulatorNode(Node):
         self._pose_sub = self.create_subscription(PoseStamped, 'container/pose',
                                                   self._on_pose, QOS_POSE)
         self._reset_srv = self.create_service(Trigger, 'gib/reset', self._on_reset)
-        self._timer = None
-        self._start_timer()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._timer = self.create_timer(1.0 / self._values['rate_hz'], self.step_once)
+        self._validated = None         # (scene key, simulator) of the last dry-run build
+        accept_integers_for_floats(self, SPECS)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.publish_grid_info()
         self.get_logger().info(
             'gib_simulator: %d x %d grid, %d cells, %s, model %s, %.0f Hz'
@@ -117,16 +141,15 @@ class GibSimulatorNode(Node):
         return dict(self._values)
 
     # --- core calls ------------------------------------------------------------------------
-    def _start_timer(self):
-        if self._timer is not None:
-            self.destroy_timer(self._timer)
-        self._timer = self.create_timer(1.0 / self._values['rate_hz'], self.step_once)
+    def _retime(self):
+        """The step timer at the current ``rate_hz``, restarted (also after pause_timer)."""
+        self._timer.timer_period_ns = round(1e9 / self._values['rate_hz'])
+        self._timer.reset()
 
     def pause_timer(self):
         """Stop stepping on the timer (benchmarks step with ``step_on_pose`` or ``step_once``);
         a later change of ``rate_hz`` starts it again."""
-        if self._timer is not None:
-            self._timer.cancel()
+        self._timer.cancel()
 
     def step_once(self):
         """Run one simulation step now and publish what it produced; returns the StepResult."""
@@ -192,38 +215,53 @@ class GibSimulatorNode(Node):
             response.message = 'reset: %.6g m^3 in the container' % self._sim.volume
         return response
 
-    def _on_set_parameters(self, params):
+    def _candidate(self, params):
+        """(values, changed names) if ``params`` were applied to the current values."""
         values = dict(self._values)
         for p in params:
             if p.name in SPECS:
-                values[p.name] = coerce(p.name, p.value)
-        changed = [p.name for p in params
-                   if p.name in SPECS and values[p.name] != self._values[p.name]]
+                values[p.name] = p.value
+        changed = [n for n in SPECS if values[n] != self._values[n]]
+        return values, changed
+
+    def _validate_parameters(self, params):
+        """on-set callback: only validates. A scene change is dry-run built, so a bad scene is
+        refused with the core's reason; nothing in the node changes here."""
+        values, changed = self._candidate(params)
         try:
             check(values)
-            new_sim = None
             if any(SPECS[n].scene for n in changed):
-                new_sim = build_simulator(values)
+                self._validated = (_scene_key(values), build_simulator(values))
         except ParamError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params):
+        """post-set callback: applies what was validated: the new simulator (its state carried
+        by :func:`_carry_state`), the timer on ``rate_hz``, grid_info on a frame or scene
+        change."""
+        values, changed = self._candidate(params)
+        if not changed:
+            return
+        new_sim = None
+        if any(SPECS[n].scene for n in changed):
+            key = _scene_key(values)
+            if self._validated is not None and self._validated[0] == key:
+                new_sim = self._validated[1]
+            else:                     # not validated by us (cannot happen via rclpy)
+                new_sim = build_simulator(values)
+            self._validated = None
         with self._lock:
             if new_sim is not None:
-                keep = ('initial_heights' not in changed and _same_grid(self._sim, new_sim))
-                if keep:
-                    try:
-                        new_sim.set_heights(self._sim.heights)
-                    except SceneError:
-                        pass
+                _carry_state(self._sim, new_sim, changed)
                 self._sim = new_sim
                 self._pose_changed = True
             self._values = values
             if 'rate_hz' in changed:
-                self._start_timer()
+                self._retime()
         if new_sim is not None or 'frame_id' in changed:
             self.publish_grid_info()
-        if changed:
-            self.get_logger().info('parameters changed: ' + ', '.join(changed))
-        return SetParametersResult(successful=True)
+        self.get_logger().info('parameters changed: ' + ', '.join(changed))
 
 
 def make_simulator_node(params=None, *, namespace=None, context=None, node_name=NODE_NAME):
