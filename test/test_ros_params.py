@@ -188,3 +188,67 @@ def test_event_dicts_are_strict_json():
     s = json.loads(convert.to_json(convert.spill_event_dict(2e-6, 5e-6, 'local', 8, 13.0)))
     assert s['kind'] == 'spill' and s['volume'] == 2e-6 and s['x'] is None
     assert s['total_spilled'] == 5e-6 and s['model'] == 'local'
+
+
+def _image(h, bigendian, pad):
+    from sensor_msgs.msg import Image
+    msg = Image(height=h.shape[0], width=h.shape[1], encoding='32FC1',
+                is_bigendian=int(bigendian), step=4 * h.shape[1] + pad)
+    rows = [np.asarray(r, dtype='>f4' if bigendian else '<f4').tobytes() + b'\xab' * pad
+            for r in h]
+    msg.data = b''.join(rows)
+    return msg
+
+
+@pytest.mark.parametrize('bigendian', [False, True])
+@pytest.mark.parametrize('pad', [0, 4, 5])
+def test_image_to_heights_reads_either_byte_order_and_padded_rows(bigendian, pad):
+    pytest.importorskip('sensor_msgs')
+    h = np.array([[0.0, 0.25, 1.5], [-2.0, 3.0e-3, np.nan]])
+    back = convert.image_to_heights(_image(h, bigendian, pad))
+    assert back.shape == (2, 3) and back.dtype == np.float32
+    assert np.array_equal(back, h.astype(np.float32), equal_nan=True)
+
+
+def test_image_to_heights_refuses_a_size_that_does_not_add_up():
+    pytest.importorskip('sensor_msgs')
+    msg = _image(np.zeros((2, 3)), False, 0)
+    msg.step = 8                                    # < 4 * width
+    with pytest.raises(ValueError, match='step'):
+        convert.image_to_heights(msg)
+    msg = _image(np.zeros((2, 3)), False, 0)
+    msg.data = bytes(msg.data)[:-1]
+    with pytest.raises(ValueError, match='bytes'):
+        convert.image_to_heights(msg)
+    msg.encoding = 'mono8'
+    with pytest.raises(ValueError, match='encoding'):
+        convert.image_to_heights(msg)
+
+
+def _round_trip(msg):
+    from rclpy.serialization import deserialize_message, serialize_message
+    return deserialize_message(serialize_message(msg), type(msg))
+
+
+def _stamp():
+    from builtin_interfaces.msg import Time
+    return Time(sec=12, nanosec=34)
+
+
+@pytest.mark.parametrize('build', [
+    lambda: convert.pose_stamped((0, 0, 0, 1)),                      # ints given
+    lambda: convert.pose_stamped(np.array([0.1, 0.2, 0.3, 0.9], dtype=np.float32),
+                                 _stamp(), 'map'),
+    lambda: convert.pose_stamped((np.int64(1), 0, 0, 0), _stamp()),
+    lambda: convert.heights_to_image(np.arange(6).reshape(2, 3), _stamp(), 'pan'),  # ints
+    lambda: convert.heights_to_image(np.array([[np.nan, 0.5]], dtype=np.float64)),
+])
+def test_message_builders_survive_serialization(build):
+    """What a subscriber gets is what was built: every float64 field a Python float."""
+    pytest.importorskip('rclpy')
+    msg = build()
+    back = _round_trip(msg)
+    assert back == msg
+    if hasattr(msg, 'pose'):
+        o = msg.pose.orientation
+        assert all(type(c) is float for c in (o.x, o.y, o.z, o.w))

@@ -2,10 +2,15 @@
 
 The dict/array helpers are plain Python; the message builders (``heights_to_image``,
 ``pose_stamped``) import their message packages lazily, so the module imports without ROS.
+Every float64 field a builder fills gets a Python float: in these rosidl wheels an ``int``
+(or a numpy float32) in a float64 field serializes as garbage (``Vector3(x=30)`` arrives as
+``x=5e-324``).
 
-Conventions (REP 118, grid_map): gib/height_field is a 32FC1 little-endian image in metres,
-one image row per grid row, row 0 = smallest y, column 0 = smallest x, NaN outside the
-container.
+Conventions: gib/height_field is a 32FC1 (REP 118: a depth-like float image in metres)
+little-endian image, one image row per grid row, **row 0 = the smallest y, column 0 = the
+smallest x** (the core's heights array as it is; x = origin_x + col * resolution, y =
+origin_y + row * resolution), NaN outside the container. This is not grid_map's order
+(grid_map's row index runs along -x): a grid_map consumer must transpose and flip.
 """
 import json
 
@@ -50,12 +55,19 @@ def pose_stamped(q, stamp=None, frame_id='world'):
 
 
 def image_to_heights(msg):
-    """(rows, cols) float32 array from a 32FC1 sensor_msgs/Image (either byte order)."""
+    """(rows, cols) float32 array (native byte order) from a 32FC1 sensor_msgs/Image of
+    either byte order (``is_bigendian``) and any row padding (``step`` >= 4 * width bytes).
+    ValueError for another encoding or a size that does not add up."""
     if msg.encoding != ENCODING:
         raise ValueError('expected encoding %s, got %r' % (ENCODING, msg.encoding))
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = bytes(msg.data)
+    if step < 4 * w or len(data) < h * step:
+        raise ValueError('a %d x %d 32FC1 image needs step >= %d and %d bytes, got step %d '
+                         'and %d bytes' % (h, w, 4 * w, h * step, step, len(data)))
     dtype = np.dtype('>f4' if msg.is_bigendian else '<f4')
-    rows = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(msg.height, msg.step)
-    return rows[:, :4 * msg.width].copy().view(dtype).reshape(msg.height, msg.width)
+    rows = np.frombuffer(data[:h * step], dtype=np.uint8).reshape(h, step)
+    return rows[:, :4 * w].copy().view(dtype).astype(np.float32).reshape(h, w)
 
 
 def field_volume(heights, resolution):
