@@ -1,27 +1,43 @@
-"""gib_simulator as its own process (console script, params file, SIGINT), start-up errors,
-the demo end to end, and the installed (ament) layout."""
+"""The console scripts as their own processes (params file, signals, start-up errors, stdin
+bytes), the demo end to end, and the installed (ament) layout.
+
+Every child is started through :class:`Child`: its pipes are drained by reader threads and
+it is killed (its whole process group, for the demo) whatever happens to the test.
+"""
+import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
 import sysconfig
+import threading
+import time
 from pathlib import Path
 
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
+                       ReliabilityPolicy)
 from sensor_msgs.msg import Image  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+from gib_ros.core import gravity_from_quaternion, tilt_from_gravity  # noqa: E402
 from gib_ros.ros import convert  # noqa: E402
-from gib_ros.ros.simulator_node import QOS_GRID_INFO  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / 'config' / 'params.yaml'
 BIN = Path(sys.executable).parent
+GRID_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE)
 
 
 def script(name):
@@ -34,33 +50,128 @@ def script(name):
     return str(path)
 
 
+class Child:
+    """A child process whose stdout and stderr are read by threads as they come (a full pipe
+    never blocks it) and which is killed on the way out of the ``with`` block, with its
+    process group if ``group`` (the demo and its two nodes)."""
+
+    def __init__(self, argv, stdin=False, env=None, group=False):
+        self.group = group
+        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                                     start_new_session=group)
+        self._out, self._err = [], []
+        self._threads = [threading.Thread(target=self._drain, args=(f, buf), daemon=True)
+                         for f, buf in ((self.proc.stdout, self._out),
+                                        (self.proc.stderr, self._err))]
+        for t in self._threads:
+            t.start()
+
+    @staticmethod
+    def _drain(f, buf):
+        for line in iter(f.readline, b''):
+            buf.append(line)
+
+    @property
+    def out(self):
+        return b''.join(self._out).decode('utf-8', 'replace')
+
+    @property
+    def err(self):
+        return b''.join(self._err).decode('utf-8', 'replace')
+
+    def write(self, data):
+        self.proc.stdin.write(data)
+        self.proc.stdin.flush()
+
+    def close_stdin(self):
+        self.proc.stdin.close()
+
+    def wait_for(self, pattern, timeout=30.0):
+        """Wait until ``pattern`` (a regex) shows in stdout or stderr, or the child exits."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            m = re.search(pattern, self.out + self.err)
+            if m or self.proc.poll() is not None:
+                return m
+            time.sleep(0.02)
+        return None
+
+    def wait(self, timeout=30.0):
+        """The exit code; on timeout the child is killed and the test fails."""
+        try:
+            rc = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            pytest.fail('%s did not exit within %g s; killed\nstdout:\n%s\nstderr:\n%s'
+                        % (self.proc.args[0], timeout, self.out, self.err))
+        for t in self._threads:
+            t.join(timeout=5)
+        return rc
+
+    def stop(self, sig=signal.SIGINT, timeout=30.0):
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        return self.wait(timeout)
+
+    def kill(self):
+        if self.proc.poll() is None:
+            if self.group:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            else:
+                self.proc.kill()
+        self.proc.wait()
+        if self.group:                  # the demo's nodes, if the demo left any behind
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.kill()
+        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            if f is not None:
+                try:
+                    f.close()
+                except OSError:
+                    pass
+
+
+def gone(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
 def test_simulator_process_publishes_and_stops_cleanly_on_sigint(ros_context, executor,
                                                                  spin_until):
-    proc = subprocess.Popen([script('gib_simulator'), '--ros-args', '--params-file',
-                             str(PARAMS), '-r', '__ns:=/proc_test', '-p', 'frame_id:=pan'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    argv = [script('gib_simulator'), '--ros-args', '--params-file', str(PARAMS), '-r',
+            '__ns:=/proc_test', '-p', 'frame_id:=pan', '-p', 'rate_hz:=30']   # an int
+    with Child(argv) as proc:
         node = rclpy.create_node('listener', namespace='/proc_test', context=ros_context)
         executor.add_node(node)
         fields, infos = [], []
-        node.create_subscription(Image, 'gib/height_field', fields.append, 10)
+        node.create_subscription(Image, 'gib/height_field', fields.append, RELIABLE_QOS)
         node.create_subscription(String, 'gib/grid_info',
-                                 lambda m: infos.append(json.loads(m.data)), QOS_GRID_INFO)
-        assert spin_until(executor, lambda: (fields and infos) or proc.poll() is not None,
+                                 lambda m: infos.append(json.loads(m.data)), GRID_INFO_QOS)
+        assert spin_until(executor, lambda: (fields and infos) or proc.proc.poll() is not None,
                           timeout=40)
-        assert proc.poll() is None, proc.communicate()
+        assert proc.proc.poll() is None, proc.err
         msg = fields[-1]
         assert msg.header.frame_id == 'pan' and infos[-1]['frame_id'] == 'pan'
         h = convert.image_to_heights(msg)
         assert (msg.height, msg.width) == (infos[-1]['height'], infos[-1]['width'])
         assert convert.field_volume(h, infos[-1]['resolution']) == pytest.approx(
             infos[-1]['initial_volume'], rel=1e-3)
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
-    assert 'Traceback' not in err and 'Traceback' not in out
+        rc = proc.stop(signal.SIGINT)
+        assert rc == 0, proc.err
+        assert '30 Hz' in proc.err + proc.out
+        assert 'Traceback' not in proc.err and 'Traceback' not in proc.out
 
 
 @pytest.mark.parametrize('args, name', [
@@ -71,57 +182,152 @@ def test_simulator_process_publishes_and_stops_cleanly_on_sigint(ros_context, ex
     (['-p', 'initial_heights:=/no/such/file.npy'], 'initial_heights'),
 ])
 def test_bad_parameter_at_start_up_is_one_line_and_non_zero(args, name):
-    r = subprocess.run([script('gib_simulator'), '--ros-args', '--params-file', str(PARAMS)]
-                       + args, capture_output=True, text=True, timeout=60)
-    assert r.returncode != 0
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1, r.stderr
-    assert lines[0].startswith('gib_simulator: error:') and name in lines[0]
-    assert 'Traceback' not in r.stderr + r.stdout
+    with Child([script('gib_simulator'), '--ros-args', '--params-file', str(PARAMS)]
+               + args) as proc:
+        assert proc.wait(60) == 2
+        lines = proc.err.strip().splitlines()
+        assert len(lines) == 1, proc.err
+        assert lines[0].startswith('gib_simulator: error:') and name in lines[0]
+        assert 'Traceback' not in proc.err + proc.out
 
 
-def test_bridge_process_reads_piped_stdin_and_stops_cleanly(ros_context, executor,
-                                                           spin_until):
-    from geometry_msgs.msg import PoseStamped
+BUGGY_NODE = """
+import sys
+from rclpy.node import Node
+from gib_ros.ros.rosutil import run_node
 
-    from gib_ros.core import gravity_from_quaternion, tilt_from_gravity
-    proc = subprocess.Popen([script('wiimote_bridge'), '--ros-args', '-r', '__ns:=/bridge_p',
-                             '-p', 'line_period_s:=0.0'], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        proc.stdin.write('0 0\nbad line\n12 -7\n')
-        proc.stdin.close()                               # end of input: keeps the last pose
-        proc.stdin = None                                # (so communicate() won't flush it)
+
+class Buggy(Node):
+    def __init__(self):
+        super().__init__('buggy')
+        self.create_timer(0.01, self.tick)
+
+    def tick(self):
+        raise ValueError('a bug in a callback')
+
+
+sys.exit(run_node(Buggy, 'buggy'))
+"""
+
+
+def test_a_bug_in_a_callback_keeps_its_traceback():
+    """Only start-up parameter errors become one-line errors; a ValueError from a callback
+    is a bug and shows where it is."""
+    with Child([sys.executable, '-c', BUGGY_NODE]) as proc:
+        assert proc.wait(60) == 1
+        assert 'Traceback' in proc.err and 'a bug in a callback' in proc.err
+        assert 'buggy: error:' not in proc.err
+
+
+def _pose_tilt(poses):
+    if not poses:
+        return None
+    q = poses[-1].pose.orientation
+    return tilt_from_gravity(gravity_from_quaternion(q.x, q.y, q.z, q.w))
+
+
+def test_bridge_process_reads_any_stdin_bytes_and_stops_cleanly(ros_context, executor,
+                                                                spin_until):
+    """Bad lines of every kind, under a strict UTF-8 stdin: skipped, and the last line
+    applies. (1e200 squared overflows; 0xff is not UTF-8.)"""
+    env = dict(os.environ, PYTHONIOENCODING='utf-8:strict')
+    argv = [script('wiimote_bridge'), '--ros-args', '-r', '__ns:=/bridge_p', '-p',
+            'line_period_s:=0.0']
+    with Child(argv, stdin=True, env=env) as proc:
+        proc.write(b'0 0\nbad line\n1e200 1e200 1e200\n\xff\xfe\n0 0 1e308\n12 -7\n')
+        proc.close_stdin()                     # end of input: keeps the last pose
         node = rclpy.create_node('pose_listener', namespace='/bridge_p', context=ros_context)
         executor.add_node(node)
         poses = []
-        node.create_subscription(PoseStamped, 'container/pose', poses.append, 10)
+        node.create_subscription(PoseStamped, 'container/pose', poses.append, RELIABLE_QOS)
 
         def tilted():
-            if not poses:
-                return False
-            q = poses[-1].pose.orientation
-            t = tilt_from_gravity(gravity_from_quaternion(q.x, q.y, q.z, q.w))
-            return t == pytest.approx((12.0, -7.0), abs=1e-6)
-        assert spin_until(executor, lambda: tilted() or proc.poll() is not None, timeout=40)
-        assert proc.poll() is None and tilted()
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
-    assert 'Traceback' not in err
-    assert 'line 2 skipped' in err + out
+            t = _pose_tilt(poses)
+            return t is not None and t == pytest.approx((12.0, -7.0), abs=1e-6)
+        assert spin_until(executor, lambda: tilted() or proc.proc.poll() is not None,
+                          timeout=40)
+        assert proc.proc.poll() is None and tilted(), proc.err
+        assert proc.wait_for('end of input after 4 tilt lines', timeout=10), proc.err
+        assert proc.stop(signal.SIGINT) == 0, proc.err
+        assert 'Traceback' not in proc.err
+        assert 'line 2 skipped' in proc.err + proc.out
+
+
+TRIES = 6
+SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+def test_signals_under_load_exit_cleanly():
+    """SIGTERM and SIGINT while the simulator steps at 500 Hz and takes a pose every 2 ms
+    (from a bridge publishing at 500 Hz), the pair signalled at once: exit 0 and no traceback,
+    TRIES times for each signal, each try in fresh processes (rclpy's shutdown race included:
+    before the fix about 1 try in 12 ended with exit 1 and an RCLError). A pair per signal
+    runs at the same time, four busy processes on the machine."""
+    failures, tries = [], {sig.name: 0 for sig in SIGNALS}
+    for i in range(TRIES):
+        with contextlib.ExitStack() as stack:
+            pairs = []
+            for sig in SIGNALS:
+                ns = '__ns:=/load_%s' % sig.name.lower()
+                sim = stack.enter_context(Child([script('gib_simulator'), '--ros-args', '-r',
+                                                 ns, '-p', 'rate_hz:=500.0']))
+                bridge = stack.enter_context(Child(
+                    [script('wiimote_bridge'), '--ros-args', '-r', ns, '-p', 'rate_hz:=500.0',
+                     '-p', 'line_period_s:=0.0'], stdin=True))
+                bridge.write(b'0 30\n')              # tilted: the pile moves, fields flow
+                pairs.append((sig, sim, bridge))
+            for sig, sim, bridge in pairs:
+                assert sim.wait_for(r'gib_simulator: \d+ x \d+ grid'), sim.err
+                assert bridge.wait_for('wiimote_bridge: source stdin'), bridge.err
+            time.sleep(0.3 + 0.1 * (i % 3))           # well into stepping and publishing
+            for sig, sim, bridge in pairs:
+                assert sim.proc.poll() is None and bridge.proc.poll() is None
+                sim.proc.send_signal(sig)
+                bridge.proc.send_signal(sig)
+            for sig, sim, bridge in pairs:
+                tries[sig.name] += 1
+                for name, child in (('gib_simulator', sim), ('wiimote_bridge', bridge)):
+                    rc = child.wait(30)
+                    if rc != 0 or 'Traceback' in child.err:
+                        failures.append((sig.name, i, name, rc,
+                                         child.err.strip().splitlines()[-2:]))
+    assert tries == {sig.name: TRIES for sig in SIGNALS}
+    assert not failures, failures
 
 
 def test_demo_runs_end_to_end(tmp_path):
-    r = subprocess.run([script('gib_demo'), '--out', str(tmp_path), '--line-period', '0.03',
-                        '--settle', '1'], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert (tmp_path / 'before.png').stat().st_size > 1000
-    assert (tmp_path / 'after.png').stat().st_size > 1000
-    assert 'before:' in r.stdout and 'after:' in r.stdout
-    assert 'Traceback' not in r.stderr
+    with Child([script('gib_demo'), '--out', str(tmp_path), '--line-period', '0.03',
+                '--settle', '1'], group=True) as demo:
+        assert demo.wait(120) == 0, demo.out + demo.err
+        assert (tmp_path / 'before.png').stat().st_size > 1000
+        assert (tmp_path / 'after.png').stat().st_size > 1000
+        assert 'before:' in demo.out and 'after:' in demo.out
+        assert 'Traceback' not in demo.err
+
+
+def _node_pids(demo):
+    m = demo.wait_for(r'gib_simulator pid (\d+), wiimote_bridge pid (\d+)')
+    assert m, demo.out + demo.err
+    return int(m.group(1)), int(m.group(2))
+
+
+def test_demo_stops_its_nodes_on_its_own_timeout(tmp_path):
+    with Child([script('gib_demo'), '--out', str(tmp_path), '--discovery-timeout', '0'],
+               group=True) as demo:
+        pids = _node_pids(demo)
+        assert demo.wait(60) == 1
+        assert 'no height field' in demo.err
+        assert all(gone(p) for p in pids), pids
+
+
+def test_demo_stops_its_nodes_on_sigterm(tmp_path):
+    with Child([script('gib_demo'), '--out', str(tmp_path)], group=True) as demo:
+        pids = _node_pids(demo)
+        assert demo.wait_for('playing', timeout=60), demo.out + demo.err
+        demo.proc.send_signal(signal.SIGTERM)
+        assert demo.wait(60) == 128 + signal.SIGTERM
+        assert all(gone(p) for p in pids), pids
+        assert 'Traceback' not in demo.err
 
 
 def _copy_package(dst):

@@ -3,8 +3,13 @@
 Pipes the bundled tilt script (config/tilt_script.txt) into the bridge, prints collapse and
 spill events as they arrive, saves the height field before and after as PNGs, and exits by
 itself (about 14 s of script plus discovery and settling) with code 0.
+
+The two nodes never outlive the demo: however it ends (done, a timeout, an exception,
+Ctrl-C, SIGTERM) it stops them (SIGINT, then SIGKILL after 10 s), and on Linux they get
+SIGTERM from the kernel if the demo itself is killed outright.
 """
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -78,6 +83,33 @@ def _stop(proc, name, timeout=10.0):
         return proc.wait()
 
 
+def _die_with_parent():
+    """preexec_fn of the children (Linux): SIGTERM them when the demo dies, even by SIGKILL."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class _Terminated(Exception):
+    """SIGTERM reached the demo: stop the children and exit 128 + 15."""
+
+
+def _on_sigterm(signum, frame):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)     # once: let the clean-up finish
+    raise _Terminated()
+
+
+def _start(stack, name, argv, env, log, stdin=None):
+    """A child node whose stop (SIGINT, then kill) is registered on ``stack`` first thing."""
+    proc = subprocess.Popen(argv, env=env, stdin=stdin, stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=_die_with_parent if sys.platform == 'linux' else None)
+    rcs = {}
+    stack.callback(lambda: rcs.setdefault(name, _stop(proc, name)))
+    return proc, rcs
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog='gib_demo', description=__doc__.splitlines()[0])
     ap.add_argument('--out', default='demo_out', help='directory for the PNGs and logs '
@@ -106,29 +138,47 @@ def main(argv=None):
     os.environ.update(dds_env(int(env['ROS_DOMAIN_ID'])))   # for this process' rclpy too
     ros_args = ['--ros-args', '--params-file', str(params), '-r', '__ns:=' + NAMESPACE]
     print('gib_demo: ROS_DOMAIN_ID=%s, logs and pictures in %s/' % (env['ROS_DOMAIN_ID'], out))
-    with open(out / 'gib_simulator.log', 'w') as sim_log, \
-            open(out / 'wiimote_bridge.log', 'w') as bridge_log:
-        sim = subprocess.Popen([sys.executable, '-m', 'gib_ros.ros.simulator_node'] + ros_args,
-                               env=env, stdout=sim_log, stderr=subprocess.STDOUT)
-        bridge = subprocess.Popen(
-            [sys.executable, '-m', 'gib_ros.ros.wiimote_bridge'] + ros_args
-            + ['-p', 'line_period_s:=%g' % args.line_period],
-            env=env, stdin=subprocess.PIPE, stdout=bridge_log, stderr=subprocess.STDOUT)
-        try:
-            rc = _watch(args, out, text, n_lines, sim, bridge)
-        except KeyboardInterrupt:
-            print('gib_demo: interrupted', file=sys.stderr)
-            rc = 130
-        finally:
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    rcs = {}
+    rc = 1
+    try:
+        with contextlib.ExitStack() as stack:
+            sim_log = stack.enter_context(open(out / 'gib_simulator.log', 'w'))
+            bridge_log = stack.enter_context(open(out / 'wiimote_bridge.log', 'w'))
+            sim, sim_rc = _start(stack, 'gib_simulator',
+                                 [sys.executable, '-m', 'gib_ros.ros.simulator_node'] + ros_args,
+                                 env, sim_log)
+            bridge, bridge_rc = _start(
+                stack, 'wiimote_bridge', [sys.executable, '-m', 'gib_ros.ros.wiimote_bridge']
+                + ros_args + ['-p', 'line_period_s:=%g' % args.line_period], env, bridge_log,
+                stdin=subprocess.PIPE)
+            stack.callback(_close_quietly, bridge.stdin)
+            # registered last, so it runs first: no SIGTERM cuts the clean-up short
+            stack.callback(signal.signal, signal.SIGTERM, signal.SIG_IGN)
+            print('gib_demo: gib_simulator pid %d, wiimote_bridge pid %d'
+                  % (sim.pid, bridge.pid), flush=True)
             try:
-                bridge.stdin.close()
-            except OSError:
-                pass
-            rcs = (_stop(bridge, 'wiimote_bridge'), _stop(sim, 'gib_simulator'))
-    if rc == 0 and any(rcs):
+                rc = _watch(args, out, text, n_lines, sim, bridge)
+            except KeyboardInterrupt:
+                print('gib_demo: interrupted', file=sys.stderr)
+                rc = 130
+        rcs = dict(sim_rc, **bridge_rc)
+    except _Terminated:
+        print('gib_demo: terminated (SIGTERM); the nodes were stopped', file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if rc == 0 and any(rcs.values()):
         print('gib_demo: children exited with %s (see the logs)' % (rcs,), file=sys.stderr)
         rc = 1
     return rc
+
+
+def _close_quietly(f):
+    try:
+        f.close()
+    except OSError:
+        pass
 
 
 def _watch(args, out, text, n_lines, sim, bridge):
@@ -209,8 +259,8 @@ def _watch(args, out, text, n_lines, sim, bridge):
         # spilled as the node reported it (the images are float32: v0 - v1 rounds)
         spilled = sum(e.get('volume') or 0.0 for e in state['events'] if e.get('kind') == 'spill')
         print('gib_demo: after: %.2f cm^3 in the container (%.2f cm^3 spilled), %d collapse '
-              'and %d spill events -> %s' % (v1 * 1e6, spilled * 1e6, kinds.count('collapse'),
-                                            kinds.count('spill'), p))
+              'and %d spill events -> %s'
+              % (v1 * 1e6, spilled * 1e6, kinds.count('collapse'), kinds.count('spill'), p))
         return 0
     finally:
         try:

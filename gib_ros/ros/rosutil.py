@@ -53,18 +53,16 @@ def declare_specs(node, specs):
     """
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from .params import ParamError
-    # rclpy keeps the command-line / file / constructor overrides here (no public accessor)
+    # rclpy keeps the command-line / file / constructor overrides here (no public accessor);
+    # an integer given for a float parameter is replaced by that float before declaring
     given_all = getattr(node, '_parameter_overrides', {})
     values = {}
     for spec in specs:
         given = given_all.get(spec.name)
+        if given is not None:
+            given_all[spec.name] = as_declared_type(given, spec)
         try:
-            if given is not None:
-                value = as_declared_type(given, spec).value
-                p = node.declare_parameter(spec.name, value, descriptor(spec),
-                                           ignore_override=True)
-            else:
-                p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             got = '' if given is None else ', got %r' % (given.value,)
             if isinstance(exc, InvalidParameterTypeException):
