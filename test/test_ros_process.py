@@ -260,9 +260,10 @@ SIGNALS = (signal.SIGTERM, signal.SIGINT)
 def test_signals_under_load_exit_cleanly():
     """SIGTERM and SIGINT while the simulator steps at 500 Hz and takes a pose every 2 ms
     (from a bridge publishing at 500 Hz), the pair signalled at once: exit 0 and no traceback,
-    TRIES times for each signal, each try in fresh processes (rclpy's shutdown race included:
-    before the fix about 1 try in 12 ended with exit 1 and an RCLError). A pair per signal
-    runs at the same time, four busy processes on the machine."""
+    TRIES times for each signal, each try in fresh processes. Without run_node's handling
+    some tries ended with exit 1 and a traceback: rclpy's shutdown race (an RCLError, "failed
+    to initialize wait set" or a publish on the dead context) or a KeyboardInterrupt inside
+    rclpy's internals. A pair per signal runs at the same time: four busy processes."""
     failures, tries = [], {sig.name: 0 for sig in SIGNALS}
     for i in range(TRIES):
         with contextlib.ExitStack() as stack:

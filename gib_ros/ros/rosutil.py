@@ -106,15 +106,27 @@ def run_node(factory, prog, args=None):
 
     A bad parameter while building the node (or a bad ``--ros-args``) prints
     ``<prog>: error: <reason>`` on one line to stderr and returns 2. SIGINT / SIGTERM return
-    0 without a traceback, including the errors rclpy raises when its signal handler shuts
-    the context down under a running spin (``failed to initialize wait set: the given context
-    is not valid``, a publish on the dead context: the shutdown race). Any other exception,
-    e.g. a bug in a callback, propagates with its traceback (exit 1).
+    0 without a traceback. rclpy's own handlers shut the context down (spin then ends with
+    ExternalShutdownException); Python's handlers under them only note the signal, so no
+    KeyboardInterrupt is raised inside rclpy's internals (where pybind11 turns it into an
+    odd RuntimeError). Whatever spin raises once a signal came or the context is down is
+    the shutdown race (``failed to initialize wait set: the given context is not valid``, a
+    publish on the dead context) and ends the node cleanly. Any other exception, e.g. a bug
+    in a callback, propagates with its traceback (exit 1).
     """
+    import signal
+
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
     from .params import ParamError
+
+    signalled = []
+
+    def note(signum, frame):
+        signalled.append(signum)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, note)       # under rclpy's handlers, which chain to these
 
     context = rclpy.get_default_context()
     try:
@@ -122,6 +134,9 @@ def run_node(factory, prog, args=None):
     except Exception as exc:  # bad --ros-args, unreadable params file, ...
         print('%s: error: %s' % (prog, one_line(exc)), file=sys.stderr)
         return 2
+
+    def stopping():
+        return bool(signalled) or not context.ok()
     node = None
     try:
         try:
@@ -129,18 +144,19 @@ def run_node(factory, prog, args=None):
         except (ParamError, ParameterException) as exc:     # start-up parameters only
             print('%s: error: %s' % (prog, one_line(exc)), file=sys.stderr)
             return 2
-        rclpy.spin(node)
+        if not stopping():
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if context.ok():
+        if not stopping():
             raise                   # not the shutdown race: a real error, keep the traceback
     finally:
         if node is not None:
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - the context may already be gone
-                if context.ok():
+                if not stopping():
                     raise
         rclpy.try_shutdown()
     return 0
