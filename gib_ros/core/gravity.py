@@ -96,7 +96,8 @@ def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = Fa
 
 
 # --- Tilt input (the Wiimote/stdin bridge): robust directions, the tilt limit, a yaw-free
-# orientation. Everything here goes through unit_gravity / tilt_angle_deg above.
+# orientation; the tilt is what drives the manipulation TS (paper §II.B). Everything here
+# goes through unit_gravity / tilt_angle_deg above. Angles in degrees, vectors unitless.
 
 #: Standard gravity (m/s^2): the project's one value of 1 g (CGPM 1901).
 STANDARD_GRAVITY = 9.80665  # m/s^2
