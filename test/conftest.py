@@ -8,7 +8,7 @@ from hypothesis import settings
 
 # Hypothesis: deterministic in CI (CI=true), exploring locally. No deadline either way: the
 # machines are shared and speed belongs in benchmarks.
-settings.register_profile('ci', derandomize=True, database=None, deadline=None)
+settings.register_profile('ci', derandomize=True, database=None, deadline=None, print_blob=True)
 settings.register_profile('dev', deadline=None)
 settings.load_profile('ci' if os.environ.get('CI', '').lower() in ('1', 'true', 'yes') else 'dev')
 

@@ -22,8 +22,8 @@ from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from gib_ros.core import Simulator, gravity_from_quaternion  # noqa: E402
-from gib_ros.ros import convert, record, tilt  # noqa: E402
+from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt  # noqa: E402
+from gib_ros.ros import convert, record  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SESSION = REPO / record.TEST_SESSION
@@ -109,7 +109,7 @@ def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn'):
     for j in range(int(duration * 30)):
         t = T0 + 0.005 + j / 30.0
         roll, pitch = [(r, p) for t_from, r, p in TILTS if t - T0 >= t_from][-1]
-        poses.append((t, tilt.quaternion_from_up(tilt.up_from_roll_pitch(roll, pitch))))
+        poses.append((t, quaternion_from_tilt(roll, pitch)))
     with record.SessionWriter(path) as w:
         w.add_channel(ns + '/gib/grid_info', 'std_msgs/msg/String')
         w.add_channel(ns + '/gib/height_field', 'sensor_msgs/msg/Image')
@@ -278,7 +278,7 @@ def test_gib_record_records_a_live_simulator_and_closes_on_sigint_or_duration(
     executor.add_node(node)
     try:
         spin_until(executor, lambda: pub.get_subscription_count() >= 3, timeout=20)
-        q = tilt.quaternion_from_up(tilt.up_from_roll_pitch(0.0, 25.0))
+        q = quaternion_from_tilt(0.0, 25.0)
         end = time.monotonic() + 3.0
         while time.monotonic() < end:
             pub.publish(convert.pose_stamped(q, node.get_clock().now().to_msg()))
