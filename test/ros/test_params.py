@@ -12,7 +12,7 @@ from gib_ros.core.gravity import STANDARD_GRAVITY
 from gib_ros.core.scene import COLLAPSE_MODELS, DEFAULTS
 from gib_ros.ros import convert, params
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _flatten(d, prefix=''):

@@ -21,7 +21,7 @@ from gib_ros.ros import tilt  # noqa: E402
 from gib_ros.ros.params import ParamError  # noqa: E402
 from gib_ros.ros.wiimote_bridge import JOIN_TIMEOUT_S, make_bridge_node  # noqa: E402
 
-from test_ros_tilt import SENTINEL, _is_blank, stdin_bytes  # noqa: E402
+from test_tilt import SENTINEL, _is_blank, stdin_bytes  # noqa: E402
 
 # The tests' own QoS (not the module's constants): what a user's subscriber would ask for.
 POSE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,

@@ -30,7 +30,7 @@ from std_msgs.msg import String  # noqa: E402
 from gib_ros.core import gravity_from_quaternion, tilt_from_gravity  # noqa: E402
 from gib_ros.ros import convert  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'params.yaml'
 BIN = Path(sys.executable).parent
 GRID_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
