@@ -63,8 +63,11 @@ def slide_stage(scene, state, dt: float) -> float:
     state.slide_speed = slide_speed(state.slide_speed, o.up, m.tan_friction, dt)
     if state.slide_speed <= 0.0:
         return 0.0
+    before = state.h.copy()
     slid = slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up, m.tan_friction,
                  dt, m.tan_repose) * c.cell_area
+    if slid > 0.0 and np.array_equal(state.h, before):
+        slid = 0.0                               # fluxes below the heights' resolution
     if slid == 0.0:
         state.slide_speed = 0.0                  # jammed against the wall: at rest
     return slid
