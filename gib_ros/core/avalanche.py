@@ -96,10 +96,8 @@ import numpy as np
 
 from .compiled import njit
 from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS
-from .gravity import LEVEL_GRAVITY, TIPPED_OVER_DEG, bottom_elevation, unit_gravity
-
-#: Standard gravity (m/s^2), the g of the flow speed sqrt(g h).
-STANDARD_GRAVITY = 9.80665
+from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, bottom_elevation,
+                      unit_gravity)
 
 #: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated so that a column of
 #: aspect ratio 1 stops in about 3 sqrt(H / g) (Lube et al. 2004; Lajeunesse et al. 2004):
@@ -732,4 +730,4 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
 
 
 __all__ = ["Avalanche", "AvalancheState", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",
-           "STANDARD_GRAVITY", "avalanche_stage", "repose_thresholds"]
+           "avalanche_stage", "repose_thresholds"]

@@ -19,6 +19,9 @@ import numpy as np
 
 from .validate import gravity_vector, orientation_quaternion
 
+#: Standard gravity (m/s^2), the one g of the project.
+STANDARD_GRAVITY = 9.80665
+
 LEVEL_GRAVITY = (0.0, 0.0, -1.0)
 
 #: Past this tilt (deg) the container is on its side or upside down: all the GIB pours out.
@@ -136,7 +139,6 @@ def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = Fa
 # goes through unit_gravity / tilt_angle_deg above. Angles in degrees, vectors unitless.
 
 #: Standard gravity (m/s^2): the project's one value of 1 g (CGPM 1901).
-STANDARD_GRAVITY = 9.80665  # m/s^2
 
 
 def unit_direction(v) -> np.ndarray:

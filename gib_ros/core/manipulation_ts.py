@@ -34,7 +34,9 @@ import math
 
 import numpy as np
 
-GRAVITY = 9.81          # m/s^2
+from .avalanche import SETTLE_TOLERANCE
+from .gravity import STANDARD_GRAVITY
+
 MAX_SLIDE_SPEED = 0.5   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
 
 #: A column thinner than this (m, a hundredth of a millimetre) that slides moves on whole:
@@ -46,7 +48,7 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
     """New sliding speed (m/s, >= 0) after ``dt`` s under Coulomb friction on the tilt."""
     sin_a = math.hypot(up[0], up[1])
     cos_a = up[2]
-    a = GRAVITY * (sin_a - cos_a * tan_friction)
+    a = STANDARD_GRAVITY * (sin_a - cos_a * tan_friction)
     if a > 0.0:
         return min(MAX_SLIDE_SPEED, v + a * dt)
     return max(0.0, v + a * dt)
@@ -100,6 +102,7 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
                          abs(component) / share, dx * tan_repose * abs(component)))
     moved = 0.0
     n = cells.n
+    negligible = SETTLE_TOLERANCE * dx           # m: far below a grain (the avalanche's bound)
     for _ in range(n_sub):
         phi = h + b
         fluxes = []
@@ -123,7 +126,8 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
             run = to_inside & (drop > steepest)
             if run.any():
                 q[run] = np.maximum(q[run], np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
-            fluxes.append((dst, q))
+            q[q < negligible] = 0.0              # the jam and run limits halve towards 0:
+            fluxes.append((dst, q))              # what is left is no grain, it stops
         sub = 0.0
         for dst, q in fluxes:
             h -= q

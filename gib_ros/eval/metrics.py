@@ -14,13 +14,13 @@ import numpy as np
 
 from ..core import Scene, Simulator
 from ..core.container import Container
+from ..core.gravity import STANDARD_GRAVITY
 from .reference import Grid, resample, settle, stencil_offsets, bottom_from_gravity
 
 __all__ = ["shape_error", "max_slope_deg", "volume_drift", "symmetry_error",
            "potential_energy", "SettleRun", "settle_simulator", "reference_settled",
            "error_against_reference", "STANDARD_GRAVITY"]
 
-STANDARD_GRAVITY = 9.80665  # m/s^2
 
 
 def shape_error(h, grid, h_ref, grid_ref) -> float:
