@@ -115,6 +115,10 @@ COURANT = 0.5
 #: finer grids); a larger tolerance lets the cells fall asleep sooner.
 SETTLE_TOLERANCE = 1e-6
 
+#: A cell thinner than this (m) gives all it passes on to its one steepest neighbour: its
+#: share of a split would round to nothing (5e-324 m times 0.5 is 0), and it would never move.
+FILM_FLOOR = 1e-200
+
 _OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
 #: _OPPOSITE[o]: the index of the offset -o.
 _OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=np.int64)
@@ -187,6 +191,15 @@ def _add(j, mark, stamp, lst, count):
         lst[count] = j
         count += 1
     return count
+
+
+@njit
+def keep_one(flux, i, o):
+    """Whether an earlier offset than ``o`` of cell i already holds the whole share 1."""
+    for q in range(o):
+        if flux[i, q] == 1.0:
+            return True
+    return False
 
 
 @njit
@@ -276,10 +289,16 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                             emin = e
                     else:
                         flux[i, o] = 0.0
+            film = hi < FILM_FLOOR                 # too thin to share: all to the steepest
             for o in range(8):
                 e = flux[i, o]
                 if e > 0.0:
-                    flux[i, o] = e / esum
+                    if film:
+                        flux[i, o] = 1.0 if e == emax and not keep_one(flux, i, o) else 0.0
+                        if flux[i, o] == 0.0:
+                            continue
+                    else:
+                        flux[i, o] = e / esum
                     k = nb[i, o]
                     if mark[k] != epoch:           # a receiver must be on the list
                         count = _add(k, mark, epoch, lst, count)

@@ -428,3 +428,19 @@ def test_a_film_whose_rate_underflows_still_passes_on_exactly(film):
     for _ in range(20):
         av.step(h, 1 / 60)
         assert h.max() <= 0.02 and abs(h.sum() - v0) <= 1e-12 * v0
+
+
+def test_a_denormal_film_on_a_steep_bottom_runs_down():
+    """A film of 5e-324 m cannot be split (half of it rounds to 0): it passes on whole to
+    its steepest neighbour, so no film is left on a bottom steeper than repose."""
+    cont = square(12)
+    g = gravity_from_quaternion(*quaternion_from_tilt(0.0, 70.0))
+    av = Avalanche(cont, TAN, gravity=g)
+    h = np.zeros(cont.cells.n)
+    h[cont.cells.cols == 3] = 5e-324
+    v0 = h.sum()
+    for _ in range(50):
+        av.step(h, 1 / 60)
+    assert h.sum() == v0
+    low = cont.cells.cols == cont.cells.cols.max()       # the low wall (+x lowered)
+    assert np.all(h[~low] == 0.0)
