@@ -29,6 +29,7 @@ wall_height); the shape error compares what stays in the skillet.
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import time
 
@@ -37,7 +38,7 @@ import numpy as np
 from ..core import Scene, Simulator
 from ..core.collapse_models import COLLAPSE_MODELS
 from ..eval.metrics import max_slope_deg, settle_simulator, shape_error, symmetry_error
-from ..eval.stability import tilt_gravity
+from ..eval.stability import METHODS, collapse_model_of, tilt_gravity
 from ..eval.reference import Grid, bottom_from_gravity, cell_centres, cone_heights, settle
 
 TABLE_I_VERTICES = (317, 529, 901, 1343)   # paper Table I
@@ -130,10 +131,12 @@ def truth(name, resolution):
 
 
 def model_row(model, setting, name, resolution, ref, max_frames, max_seconds):
-    """Run one model on one scene at one resolution against ref = (heights, Grid)."""
-    knob = COLLAPSE_MODELS[model].progress_option
-    sim = Simulator(Scene.from_dict({"resolution": resolution, "collapse_model": model,
-                                     "collapse_options": {knob: setting},
+    """Run one method (a key of METHODS) on one scene at one resolution against ref =
+    (heights, Grid), its progress knob at ``setting``."""
+    spec = copy.deepcopy(METHODS[model])
+    knob = COLLAPSE_MODELS[collapse_model_of(model)].progress_option
+    spec["collapse_options"] = {**spec.get("collapse_options", {}), knob: setting}
+    sim = Simulator(Scene.from_dict({**spec, "resolution": resolution,
                                      "initial": scene_initial(name)}))
     schedule, g = scene_gravity(name)
     run = settle_simulator(sim, gravity=g, dt=DT, max_frames=max_frames,
@@ -165,12 +168,12 @@ def run_accuracy(quick: bool = False, log=None) -> list[dict]:
     say = log or (lambda *_: None)
     if quick:
         vertices, scenes = TABLE_I_VERTICES[:2], SCENES[:2]
-        settings = {"ts": (1, 10), "local": (4,)}
+        settings = {"default": (12,), "ts": (1, 10), "local": (4,)}
         max_frames, max_seconds = 600, 2.0
         ref_vertices = ()
     else:
         vertices, scenes = TABLE_I_VERTICES + FINER_VERTICES, SCENES
-        settings = {"ts": TS_STEPS, "local": LOCAL_PASSES}
+        settings = {"default": TS_STEPS, "ts": TS_STEPS, "local": LOCAL_PASSES}
         max_frames, max_seconds = 1500, 10.0
         ref_vertices = TABLE_I_VERTICES[:3]
     res = {n: resolution_for_vertices(n)[0] for n in vertices}
@@ -246,7 +249,8 @@ def accuracy_table(rows) -> str:
     return "\n".join(out)
 
 
-MARKERS = {"ts": ("o", "tab:blue", "TS collapse (§III)"),
+MARKERS = {"default": ("D", "tab:red", "default: TS + avalanche"),
+           "ts": ("o", "tab:blue", "TS collapse (§III)"),
            "local": ("s", "tab:orange", "conventional local (§II.C)"),
            "reference": ("^", "tab:green", "reference relaxation")}
 

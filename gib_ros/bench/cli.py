@@ -28,10 +28,10 @@ import time
 import numpy as np
 
 from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
-from gib_ros.core.collapse_models import COLLAPSE_MODELS
+from gib_ros.eval.stability import METHODS
 
 TABLE1 = [(317, 1015), (529, 620), (901, 393), (1343, 203)]
-MODELS = tuple(COLLAPSE_MODELS)
+MODELS = tuple(METHODS)
 RESTART_FRAMES = 600
 TURN_FRAMES = 100
 DT = 1.0 / 60.0
@@ -51,10 +51,10 @@ def swing_gravity(frame: int) -> np.ndarray:
 
 
 class _Run:
-    """One model at one size, stepped in turns."""
+    """One method (a key of METHODS) at one size, stepped in turns."""
 
     def __init__(self, model: str, resolution: float):
-        self.sim = Simulator({"collapse_model": model, "resolution": resolution})
+        self.sim = Simulator({**METHODS[model], "resolution": resolution})
         self.frame = 0
         self.frames = 0
         self.seconds = 0.0
@@ -70,7 +70,7 @@ class _Run:
                 sim.reset()
                 self.frame = 0
             res = sim.step(gravity=grav[self.frame], dt=DT)
-            active += res.collapsed_volume > 0.0
+            active += res.collapsed_volume > 0.0 or res.avalanche_volume > 0.0
             self.frame += 1
         elapsed = time.perf_counter() - t0
         if timed:
@@ -92,7 +92,8 @@ def table1(frames_per_model: int = 1500, log=None) -> list:
                 run.turn(TURN_FRAMES)
         for model, run in runs.items():
             sps = run.frames / run.seconds
-            rows.append({"vertices": n, "model": model, "resolution": dx, "steps_per_s": sps,
+            rows.append({"vertices": n, "model": model, "default": model == "default",
+                         "resolution": dx, "steps_per_s": sps,
                          "paper_fps": paper_fps, "ratio": sps / paper_fps,
                          "active_fraction": run.active / run.frames, "frames": run.frames})
             if log:

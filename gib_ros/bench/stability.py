@@ -13,9 +13,11 @@ defaults themselves are one more run ("default", level). Each run is labelled by
 """
 from __future__ import annotations
 
+import copy
+
 from ..core import Scene, Simulator
 from ..core.collapse_models import COLLAPSE_MODELS
-from ..eval.stability import classify
+from ..eval.stability import METHODS, classify, collapse_model_of
 from .accuracy import bench_cli, resolution_for_vertices, save_figure
 
 #: The factors swept one at a time (values; None = the shipped default).
@@ -33,23 +35,24 @@ DEFAULT_RUN = {"vertices": None, "knob": None, "tilt_deg": 0.0, "ramp_s": 0.5,
                "pile_deg": None, "dt": 1.0 / 60.0}
 
 
-def scene_dict(model, run):
-    """The scene dict of one run (the shipped defaults where run holds None)."""
-    d = {"collapse_model": model}
+def scene_dict(method, run):
+    """The scene dict of one run of ``method`` (the shipped defaults where run holds None)."""
+    d = copy.deepcopy(METHODS[method])
     if run.get("vertices") is not None:
         d["resolution"] = resolution_for_vertices(run["vertices"])[0]
     if run.get("knob") is not None:
-        d["collapse_options"] = {COLLAPSE_MODELS[model].progress_option: int(run["knob"])}
+        knob = COLLAPSE_MODELS[collapse_model_of(method)].progress_option
+        d["collapse_options"] = {**d.get("collapse_options", {}), knob: int(run["knob"])}
     if run.get("pile_deg") is not None:
         d["initial"] = {"preset": "pile", "volume": 5e-4, "angle_deg": float(run["pile_deg"])}
     return d
 
 
-def sweep_runs(model, quick=False):
-    """The runs of the one-factor-at-a-time sweep for a model: list of (factor, value, run)."""
+def sweep_runs(method, quick=False):
+    """The runs of the one-factor-at-a-time sweep for a method: list of (factor, value, run)."""
     runs = [("default", "default", dict(DEFAULT_RUN))]
     for factor, values in FACTORS.items():
-        vals = values[model] if isinstance(values, dict) else values
+        vals = values[collapse_model_of(method)] if isinstance(values, dict) else values
         if quick:
             vals = vals[:1]
         for v in vals:
@@ -64,7 +67,7 @@ def sweep_runs(model, quick=False):
     return runs
 
 
-def run_stability(quick: bool = False, models=("ts", "local"), log=None,
+def run_stability(quick: bool = False, models=tuple(METHODS), log=None,
                   max_time_s=30.0) -> list[dict]:
     """Label every run of the sweep (sweep_runs) for each model. Rows: {"model", "factor",
     "value", "label", "flags", "frames", "settled", "max_slope_deg", "volume_drift",
@@ -95,7 +98,7 @@ def factor_label(model, factor):
     if factor.startswith("tilt_deg@"):
         return f"tilt (deg), {factor.split('@')[1]} vertices"
     if factor == "knob":
-        return COLLAPSE_MODELS[model].progress_option
+        return COLLAPSE_MODELS[collapse_model_of(model)].progress_option
     return {"tilt_deg": "tilt (deg)", "ramp_s": "ramp (s), tilt 25",
             "pile_deg": "pile flank (deg)", "dt": "dt (s), tilt 25"}.get(factor, factor)
 

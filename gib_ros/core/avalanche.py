@@ -110,10 +110,13 @@ FLOW_SPEED_COEFFICIENT = 0.33
 COURANT = 0.5
 
 #: A pair counts as over threshold when its excess is above this fraction of dx (m / m):
-#: a slope error of 1e-6, far above rounding (1e-16 of the heights), far below anything
-#: visible. The last per mille of a collapse creeps slowly towards the threshold (longer on
-#: finer grids); a larger tolerance lets the cells fall asleep sooner.
-SETTLE_TOLERANCE = 1e-6
+#: a slope error of 1e-3 (0.06 deg at the angle of repose), far below the grid's own error
+#: and below what a grain notices. The last per mille of a collapse creeps towards the
+#: threshold ever more slowly, and a pile that drains over the rim of a tilted pan feeds it
+#: for tens of seconds: at 1e-6 a notch under a held 45 deg tilt had not settled after 30 s,
+#: at 1e-3 it settles in seconds. The slide stage (§II.B) stops fluxes below this many dx
+#: per substep too (6 um at 6.5 mm cells).
+SETTLE_TOLERANCE = 1e-3
 
 #: A cell thinner than this (m) gives all it passes on to its one steepest neighbour: its
 #: share of a split would round to nothing (5e-324 m times 0.5 is 0), and it would never move.

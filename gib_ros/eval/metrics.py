@@ -111,7 +111,8 @@ def potential_energy(h, dx, density, g=STANDARD_GRAVITY, b=None) -> float:
         e = h * h
     else:
         b = np.asarray(b, dtype=float)
-        e = (h + b) ** 2 - b * b
+        e = h * (h + 2.0 * b)            # = (h + b)^2 - b^2, without the cancellation at
+                                         # tiny h (3.6e-62 m films read as rising energy)
     return 0.5 * float(density) * float(g) * float(e.sum()) * dx * dx
 
 

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from ..core.scene import DEFAULTS
 from .metrics import max_slope_deg, potential_energy, volume_drift
 
 LABELS = ("stable", "non-finite", "volume drift", "oscillation", "no settling", "too steep")
@@ -37,9 +38,14 @@ K_QUIET = 3
 #: default; "ts" and "local" are the paper's two models on their own (§III, §II.C).
 METHODS = {
     "default": {},
-    "ts": {"collapse_model": "ts", "collapse_options": {"pace": "frames"}},
-    "local": {"collapse_model": "local"},
+    "ts": {"collapse_model": "ts", "avalanche": False, "collapse_options": {"pace": "frames"}},
+    "local": {"collapse_model": "local", "avalanche": False},
 }
+
+
+def collapse_model_of(method) -> str:
+    """The collapse model a method (a key of METHODS) uses."""
+    return METHODS[method].get("collapse_model", DEFAULTS["collapse_model"])
 
 
 def tilt_gravity(deg):

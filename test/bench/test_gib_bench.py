@@ -8,8 +8,9 @@ def test_gib_bench_json_has_the_table1_rows_and_idle_fraction(capsys):
     assert cli.main(["--json", "--quick"]) == 0
     out = json.loads(capsys.readouterr().out)
     rows = out["table1"]
-    assert {(r["model"], r["paper_fps"]) for r in rows} == {(m, f) for m in ("ts", "local")
-                                                             for f in (1015, 620, 393, 203)}
+    assert {(r["model"], r["paper_fps"]) for r in rows} == {
+        (m, f) for m in ("default", "ts", "local") for f in (1015, 620, 393, 203)}
+    assert all(r["default"] == (r["model"] == "default") for r in rows)
     for r in rows:
         assert r["steps_per_s"] > 0 and r["ratio"] == r["steps_per_s"] / r["paper_fps"]
         assert 0.0 <= r["active_fraction"] <= 1.0

@@ -137,7 +137,7 @@ def test_quick_accuracy_rows_and_chart(tmp_path):
     keys = {"model", "vertices", "setting", "scene", "error", "max_slope_deg",
             "settle_frames", "settle_s", "steps_per_s"}
     assert rows and all(keys <= set(r) for r in rows)
-    assert {r["model"] for r in rows} == {"ts", "local", "reference"}
+    assert {r["model"] for r in rows} == {"default", "ts", "local", "reference"}
     assert all(math.isfinite(r["error"]) and r["error"] >= 0.0 for r in rows)
     assert {317, 529} <= {r["vertices"] for r in rows}
     path = write_chart(rows, str(tmp_path / "chart.png"))
@@ -145,4 +145,4 @@ def test_quick_accuracy_rows_and_chart(tmp_path):
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     assert pareto_front([(1.0, 1.0), (2.0, 0.5), (2.5, 0.7), (0.5, 3.0)]) == [3, 0, 1]
     table = accuracy_table(rows)
-    assert table.count("\n| spike | ") == 3 and "| tilt_held | ts |" in table
+    assert table.count("\n| spike | ") == 4 and "| tilt_held | ts |" in table
