@@ -25,6 +25,8 @@ Bad input (dt, gravity, orientation) raises ValueError before anything changes.
 """
 from __future__ import annotations
 
+import math
+
 from .avalanche import avalanche_stage
 from .collapse import FrameContext
 from .events import SpillEvent, StepResult
@@ -34,6 +36,9 @@ from .validate import time_step
 
 #: The default frame length (s): 60 frames a second.
 DEFAULT_DT = 1.0 / 60.0
+
+#: The longest pass of the stages (s) with the avalanche on: a longer frame runs as several.
+MAX_SUBFRAME_S = 1.0 / 60.0
 
 
 def frame_inputs(gravity=None, dt=DEFAULT_DT, orientation=None):
@@ -49,7 +54,12 @@ def frame_inputs(gravity=None, dt=DEFAULT_DT, orientation=None):
 def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -> StepResult:
     """Advance ``state`` by one frame of ``dt`` seconds on ``scene``, under ``gravity``
     (container frame, any length > 0; None keeps the last) or the container's
-    ``orientation``, a quaternion (x, y, z, w) from the container to a z-up world."""
+    ``orientation``, a quaternion (x, y, z, w) from the container to a z-up world.
+
+    With the avalanche on, a frame longer than MAX_SUBFRAME_S runs as that many equal
+    sub-frames (stages 2 to 5 each), so that what happens per stage pass (a pour at the
+    rim, a slide substep) happens as often per second whatever dt is; the paper's models
+    on their own (avalanche off) take one pass a frame, as the paper does."""
     g, dt = frame_inputs(gravity, dt, orientation)
     container = scene.container
     if g is not None and state.orientation.differs_from(g):
@@ -61,6 +71,29 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
         return StepResult(volume=state.volume(container), idle=True)
     if state.orientation.tipped:
         return _tip_out(scene, state)
+    n = 1 if scene.avalanche is None else max(1, math.ceil(dt / MAX_SUBFRAME_S - 1e-6))
+    total = StepResult()
+    for _ in range(n):
+        res = _subframe(scene, state, dt / n)
+        total.events += res.events
+        total.spilled_volume += res.spilled_volume
+        total.slid_volume += res.slid_volume
+        total.collapsed_volume += res.collapsed_volume
+        total.avalanche_volume += res.avalanche_volume
+        total.moved = total.moved or res.moved
+        if state.settled:
+            break
+    total.volume = state.volume(container)
+    if total.spilled_volume > 0.0:                   # one spill event a frame
+        total.events = [e for e in total.events if not isinstance(e, SpillEvent)]
+        total.events.append(SpillEvent(volume=total.spilled_volume,
+                                       total_spilled=state.spilled, model=scene.collapse_model))
+    return total
+
+
+def _subframe(scene, state, dt: float) -> StepResult:
+    """Stages 2 to 6 over ``dt`` seconds."""
+    container = scene.container
     slid = slide_stage(scene, state, dt)                                         # 2. slide
     o = state.orientation
     collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
@@ -77,8 +110,8 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
         events.append(SpillEvent(volume=spilled, total_spilled=state.spilled,
                                  model=scene.collapse_model))
     return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
-                      volume=state.volume(container), slid_volume=slid,
-                      collapsed_volume=collapse.moved, avalanche_volume=avalanche)
+                      slid_volume=slid, collapsed_volume=collapse.moved,
+                      avalanche_volume=avalanche)
 
 
 def _tip_out(scene, state) -> StepResult:
