@@ -2,9 +2,12 @@
 
     gib_bench                 Table I: steps/s of both models at 317, 529, 901, 1343 vertices
     gib_bench --json          the same (plus idle cost and scaling) as one JSON object on stdout
-    gib_bench --node          adds pose-in -> height-field-out latency of the ROS node (1343 vertices)
-    gib_bench --chart         adds the speed-against-accuracy chart and the stability map (PNGs in docs/)
-    gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a temp dir)
+    gib_bench --node          adds pose-in -> height-field-out latency of the ROS node
+                              (1343 vertices)
+    gib_bench --chart         adds the speed-against-accuracy chart and the stability map
+                              (PNGs in docs/)
+    gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a
+                              temp dir)
 
 Method (Table I): a round skillet (r = 0.13 m) of fried rice gridded so that it has the
 paper's vertex count, a 5e-4 m^3 heap, and a scripted tilt that swings the skillet past
@@ -98,7 +101,8 @@ def table1(frames_per_model: int = 1500, log=None) -> list:
                          "active_fraction": run.active / run.frames, "frames": run.frames})
             if log:
                 log(f"{n:5d} vertices  {model:5s}  {sps:9.0f} steps/s  paper {paper_fps:5d} FPS  "
-                    f"ratio {sps / paper_fps:6.2f}  collapse active in {100 * run.active / run.frames:3.0f}% of frames")
+                    f"ratio {sps / paper_fps:6.2f}  "
+                    f"collapse active in {100 * run.active / run.frames:3.0f}% of frames")
     return rows
 
 
@@ -173,8 +177,8 @@ def node_latency(samples: int = 400) -> dict:
         node.pause_timer()        # steps come from the poses only (dt = 1 / 60 s each)
         client = rclpy.create_node("gib_bench_client", context=context)
         received = []
-        client.create_subscription(Image, "gib/height_field", lambda m: received.append(time.perf_counter()),
-                                   QOS_FIELD)
+        client.create_subscription(Image, "gib/height_field",
+                                   lambda m: received.append(time.perf_counter()), QOS_FIELD)
         pub = client.create_publisher(PoseStamped, "container/pose", QOS_POSE)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
@@ -191,7 +195,8 @@ def node_latency(samples: int = 400) -> dict:
             q = quaternion_from_tilt(roll, 8.0)
             msg = PoseStamped()
             msg.header.frame_id = "world"
-            msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = q
+            (msg.pose.orientation.x, msg.pose.orientation.y,
+             msg.pose.orientation.z, msg.pose.orientation.w) = q
             before = len(received)
             t0 = time.perf_counter()
             pub.publish(msg)
@@ -210,7 +215,8 @@ def node_latency(samples: int = 400) -> dict:
         rclpy.try_shutdown(context=context)
     lat = np.array(latencies)
     return {"vertices": n, "samples": int(lat.size), "lost": lost,
-            "latency_ms_p50": float(np.percentile(lat, 50)), "latency_ms_p99": float(np.percentile(lat, 99)),
+            "latency_ms_p50": float(np.percentile(lat, 50)),
+            "latency_ms_p99": float(np.percentile(lat, 99)),
             "latency_ms_max": float(lat.max())}
 
 
@@ -236,16 +242,18 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="gib_bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--node", action="store_true", help="also measure the ROS node's latency")
-    parser.add_argument("--chart", action="store_true", help="also write docs/speed_vs_accuracy.png "
-                                                             "and docs/stability_map.png")
+    parser.add_argument("--chart", action="store_true",
+                        help="also write docs/speed_vs_accuracy.png and docs/stability_map.png")
     parser.add_argument("--quick", action="store_true", help="fewer frames, for a smoke run")
     parser.add_argument("--no-table", action="store_true", help="skip the Table I timing")
     args = parser.parse_args(argv)
-    log = (lambda s: print(s, file=sys.stderr, flush=True)) if args.json else (lambda s: print(s, flush=True))
+    log = ((lambda s: print(s, file=sys.stderr, flush=True)) if args.json
+           else (lambda s: print(s, flush=True)))
     out = {"machine": {"python": platform.python_version(), "numpy": np.__version__,
                        "processor": platform.processor() or platform.machine(), "cores_used": 1}}
     if not args.no_table:
-        log("Table I: steps per second, both models side by side (paper: Core i5-2400, with rendering)")
+        log("Table I: steps per second, both models side by side "
+            "(paper: Core i5-2400, with rendering)")
         out["table1"] = table1(frames_per_model=300 if args.quick else 1500, log=log)
         idle = idle_cost(frames=500 if args.quick else 3000)
         out["idle"] = idle
@@ -254,12 +262,13 @@ def main(argv=None) -> int:
             f"idle fraction {idle['idle_fraction']:.3f}")
         out["scaling"] = scaling(rounds=2 if args.quick else 6)
         for row in out["scaling"]:
-            log(f"fixed pile, container r = {row['container_radius_m']:.3f} m ({row['vertices']} vertices): "
-                f"{row['steps_per_s']:.0f} steps/s")
+            log(f"fixed pile, container r = {row['container_radius_m']:.3f} m "
+                f"({row['vertices']} vertices): {row['steps_per_s']:.0f} steps/s")
     if args.node:
         out["node"] = node_latency(samples=100 if args.quick else 400)
         n = out["node"]
-        log(f"node at {n['vertices']} vertices: pose -> height field p50 {n['latency_ms_p50']:.2f} ms, "
+        log(f"node at {n['vertices']} vertices: pose -> height field "
+            f"p50 {n['latency_ms_p50']:.2f} ms, "
             f"p99 {n['latency_ms_p99']:.2f} ms ({n['samples']} samples, {n['lost']} lost)")
     if args.chart:
         out.update(charts(args.quick, log=log))

@@ -38,7 +38,7 @@ TILTS_DEG = (0.0, 25.0, 45.0, 70.0)
 VERTICES = (317, 1343, 4000, 16000)
 DTS = (1.0 / 240.0, 1.0 / 60.0, 1.0 / 5.0)
 VOLUME = 3e-4          # m^3 of the pile and spike presets
-CYLINDER_RADIUS = 0.03 # m
+CYLINDER_RADIUS = 0.03  # m
 
 
 def initial(name, container):

@@ -37,7 +37,8 @@ def collapse_figure(path="docs/collapse.png", frames=(0, 3, 6, 12, 40)):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    scene = {"resolution": 0.0065, "initial": {"preset": "pile", "angle_deg": 65.0, "volume": 3e-4}}
+    scene = {"resolution": 0.0065,
+             "initial": {"preset": "pile", "angle_deg": 65.0, "volume": 3e-4}}
     fig, axes = plt.subplots(3, len(frames), figsize=(2.3 * len(frames), 7.4))
     vmax = Simulator(scene).heights.max() * 1000.0
     for row, model in enumerate(("ts", "local")):
@@ -62,12 +63,14 @@ def collapse_figure(path="docs/collapse.png", frames=(0, 3, 6, 12, 40)):
     apex = (3 * cone.initial_volume * tan ** 2 / math.pi) ** (1 / 3)
     x = cone.container.x
     for ax in (axes[2, 0], axes[2, 2]):
-        ax.plot(x * 100, np.maximum(apex - np.abs(x) * tan, 0) * 1000, "k--", lw=1, label="cone at repose")
+        ax.plot(x * 100, np.maximum(apex - np.abs(x) * tan, 0) * 1000, "k--", lw=1,
+                label="cone at repose")
         ax.legend(fontsize=6)
     for ax in (axes[2, 1], *axes[2, 3:]):
         ax.axis("off")
     fig.colorbar(im, ax=axes[:2, :], shrink=0.6, label="height (mm)")
-    fig.suptitle("A 65° heap of fried rice (repose 40°) on a level skillet, 6.5 mm cells", fontsize=11)
+    fig.suptitle("A 65° heap of fried rice (repose 40°) on a level skillet, 6.5 mm cells",
+                 fontsize=11)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -78,7 +81,7 @@ def tilt_figure(path="docs/tilt.png"):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    times = (0.0, 0.5, 1.0, 2.0, 3.0)               # s; tilt ramps over 0.5 s, held, level at 2.5 s
+    times = (0.0, 0.5, 1.0, 2.0, 3.0)   # s; tilt ramps over 0.5 s, held, level at 2.5 s
     fig, axes = plt.subplots(2, len(times), figsize=(2.3 * len(times), 5.0))
     for row, model in enumerate(("ts", "local")):
         sim = Simulator({"collapse_model": model})
@@ -94,8 +97,8 @@ def tilt_figure(path="docs/tilt.png"):
             im = _image(axes[row, col], sim, f"{model}: t = {t:.1f} s, tilt {tilt_now:.0f}°", vmax)
         axes[row, 0].set_ylabel({"ts": "proposed (§III)", "local": "conventional (§II.C)"}[model])
     fig.colorbar(im, ax=axes, shrink=0.6, label="height (mm)")
-    fig.suptitle("Default skillet: tilted 25° towards +x (friction 18°), held, back level at 2.5 s",
-                 fontsize=11)
+    fig.suptitle("Default skillet: tilted 25° towards +x (friction 18°), "
+                 "held, back level at 2.5 s", fontsize=11)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

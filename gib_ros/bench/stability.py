@@ -132,7 +132,8 @@ def write_stability_map(rows, path="docs/stability_map.png"):
     factors = list(dict.fromkeys(r["factor"] for r in rows))
     width = max(sum(1 for r in rows if r["model"] == m and r["factor"] == f)
                 for m in models for f in factors)
-    fig, axes = plt.subplots(1, len(models), figsize=(4.2 * len(models) + 1, 0.55 * len(factors) + 1.6),
+    fig, axes = plt.subplots(1, len(models),
+                             figsize=(4.2 * len(models) + 1, 0.55 * len(factors) + 1.6),
                              squeeze=False)
     for ax, model in zip(axes[0], models):
         for yi, factor in enumerate(factors):

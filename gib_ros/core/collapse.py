@@ -15,8 +15,9 @@ A collapse model keeps the GIB's surface at the angle of repose. Every model is 
   place.
 
 A :class:`ModelState` has ``busy`` (a collapse is still being applied), ``reset()`` and
-``copy()``. The registry that everything reads is :data:`gib_ros.core.collapse_models.COLLAPSE_MODELS`:
-adding a model is one module plus one line there.
+``copy()``. The registry that everything reads is
+:data:`gib_ros.core.collapse_models.COLLAPSE_MODELS`: adding a model is one module plus one
+line there.
 """
 from __future__ import annotations
 
@@ -129,4 +130,3 @@ class NoState:
 
     def copy(self) -> "NoState":
         return self
-

@@ -119,7 +119,8 @@ def tilt_angle_deg(g) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, float(u[2])))))
 
 
-def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = False, unit: bool = False):
+def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = False,
+                     unit: bool = False):
     """b(x, y) (m, container-normal units) of the tilted bottom; None if tipped over.
 
     With ``vectors`` False, ``x`` (columns) and ``y`` (rows) are the 1-D grid coordinates and

@@ -54,8 +54,10 @@ class LocalCollapse:
 
         sx = towards_centre(cells.x, cx)
         sy = towards_centre(cells.y, cy)
-        s1 = np.where(sx > 0, cells.neighbour[(0, -1)], np.where(sx < 0, cells.neighbour[(0, 1)], own))
-        s2 = np.where(sy > 0, cells.neighbour[(-1, 0)], np.where(sy < 0, cells.neighbour[(1, 0)], own))
+        s1 = np.where(sx > 0, cells.neighbour[(0, -1)],
+                      np.where(sx < 0, cells.neighbour[(0, 1)], own))
+        s2 = np.where(sy > 0, cells.neighbour[(-1, 0)],
+                      np.where(sy < 0, cells.neighbour[(1, 0)], own))
         # a neighbour that is the cell itself is a wall (or the centre line): no neighbour
         s1 = np.where(s1 == own, -1, s1)
         s2 = np.where(s2 == own, -1, s2)
@@ -87,7 +89,8 @@ class LocalCollapse:
     def relax(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
         """Run ``passes`` sequential passes on the cell vector ``h`` in place.
 
-        Returns (moved height m summed over cells, bool cell vector of the changed cells or None)."""
+        Returns (moved height m summed over cells, bool cell vector of the changed cells or
+        None)."""
         t = self.container.resolution * tan_repose
         flat_h = h.tolist()
         flat_b = b.tolist() if b is not None else [0.0] * len(flat_h)

@@ -125,7 +125,8 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
             # the pile in front, half its excess a substep (no overshoot), leaning or not
             run = to_inside & (drop > steepest)
             if run.any():
-                q[run] = np.maximum(q[run], np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
+                q[run] = np.maximum(q[run],
+                                    np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
             q[q < negligible] = 0.0              # the jam and run limits halve towards 0:
             fluxes.append((dst, q))              # what is left is no grain, it stops
         sub = 0.0
@@ -141,7 +142,8 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
 
 
 def pour_over_rim(h: np.ndarray, cells, wall_height: float) -> float:
-    """Material above the wall at the rim cells pours out; returns it per unit cell area (m, summed)."""
+    """Material above the wall at the rim cells pours out; returns it per unit cell area
+    (m, summed)."""
     over = h[cells.rim] - wall_height
     spill = over > 0.0
     if not spill.any():

@@ -49,7 +49,8 @@ class SimState:
         cells = scene.container.cells
         grid = scene.initial if heights is None else heights
         h = cells.gather(np.asarray(grid, dtype=float))
-        return cls(h=h, orientation=orient(unit_gravity(LEVEL_GRAVITY), cells, scene.container.centre),
+        return cls(h=h,
+                   orientation=orient(unit_gravity(LEVEL_GRAVITY), cells, scene.container.centre),
                    collapse=scene.collapse.new_state(),
                    initial_volume=float(h.sum()) * scene.container.cell_area,
                    avalanche=None if scene.avalanche is None else scene.avalanche.new_state())

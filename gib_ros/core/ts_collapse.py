@@ -48,8 +48,9 @@ Per frame, on the potential phi = h + b (b = 0 on a level container, see
    frames that the ``steps`` option sets (by default from the material's viscosity): the
    knob that makes a collapse fast or slow. With ``pace: seconds`` (the default) a
    collapse lasts steps / 60 s whatever the frame length, so its motion does not depend
-   on dt; ``pace: frames`` counts frames, as the paper does. While a collapse runs, no other collapse whose area may overlap it starts (the
-   area is bounded by a disc of radius h_P / (tan theta - tan tilt) around P).
+   on dt; ``pace: frames`` counts frames, as the paper does. While a collapse runs, no
+   other collapse whose area may overlap it starts (the area is bounded by a disc of
+   radius h_P / (tan theta - tan tilt) around P).
 
 Every application keeps the volume exact and heights >= 0: the negative part of a frame's
 TS is limited to the material present, the positive part scaled to what was taken. On a
@@ -254,7 +255,8 @@ class TSCollapse:
         self.pace = options.get("pace", "seconds")
         self.surface_shape = options.get("surface", "cone")
         if self.surface_shape not in SURFACE_SHAPES:
-            raise ValueError(f"surface must be one of {SURFACE_SHAPES}, got {self.surface_shape!r}")
+            raise ValueError(f"surface must be one of {SURFACE_SHAPES}, "
+                             f"got {self.surface_shape!r}")
         self.ratio_tolerance = float(options.get("ratio_tolerance", 0.01))
         self._inv_dist = (1.0 / self.cells.distance)[:, None]
         self._rim_mask = np.zeros(self.cells.n, dtype=bool)
@@ -266,10 +268,12 @@ class TSCollapse:
 
     # -- §III.C ---------------------------------------------------------------------
     def candidates(self, phi: np.ndarray, h: np.ndarray, nb=None) -> np.ndarray:
-        """Boolean cell vector of vertex candidates, eqs. 2 and 3 (a wall reads as the cell itself)."""
+        """Boolean cell vector of vertex candidates, eqs. 2 and 3 (a wall reads as the cell
+        itself)."""
         if nb is None:
             nb = phi[self.cells.stencil[:4]]
-        cand = (phi > 0.5 * (nb[0] + nb[1])) & (phi > 0.5 * (nb[2] + nb[3])) & (h > MIN_APEX_HEIGHT)
+        cand = ((phi > 0.5 * (nb[0] + nb[1])) & (phi > 0.5 * (nb[2] + nb[3]))
+                & (h > MIN_APEX_HEIGHT))
         rim = self.cells.rim
         cand[rim] &= h[rim] < self.container.wall_height * (1.0 - 1e-9)
         return cand
@@ -431,7 +435,8 @@ class TSCollapse:
             if i == 0:
                 return float(points[0])
             i -= 1                                 # total lies on the segment after point i
-            return float(points[i] + (total - f[i]) / slope[i]) if slope[i] > 0 else float(points[i + 1])
+            return (float(points[i] + (total - f[i]) / slope[i]) if slope[i] > 0
+                    else float(points[i + 1]))
         if slope[-1] <= 0:
             return None                            # capped out: the area cannot hold it
         return float(points[-1] + (total - f[-1]) / slope[-1])
@@ -552,7 +557,8 @@ class TSCollapse:
         c = self.container
         marked = np.flatnonzero(cells_mask)
         if idx.size * marked.size <= 20_000:          # few pairs: exact discs, cheaper
-            d2 = (cells.x[idx, None] - cells.x[marked]) ** 2 + (cells.y[idx, None] - cells.y[marked]) ** 2
+            d2 = ((cells.x[idx, None] - cells.x[marked]) ** 2
+                  + (cells.y[idx, None] - cells.y[marked]) ** 2)
             return (d2 <= (radius * radius)[:, None]).any(axis=1)
         grid = np.zeros((c.ny + 1, c.nx + 1))
         grid[cells.rows + 1, cells.cols + 1] = cells_mask

@@ -38,8 +38,8 @@ def _polygon_area(vertices) -> float:
 def pick_resolution(spec: dict, target: float = DEFAULT_ERROR_TARGET) -> dict:
     """{"resolution", "vertices", "error", "tried": [{"resolution", "vertices", "error"}]}
     for a scene dict (every field but ``resolution`` as Scene.from_dict takes it)."""
-    key = json.dumps({k: v for k, v in spec.items() if k != "resolution"}, sort_keys=True, default=str) \
-        + f"|{target}"
+    key = json.dumps({k: v for k, v in spec.items() if k != "resolution"},
+                     sort_keys=True, default=str) + f"|{target}"
     if key in _CACHE:
         return _CACHE[key]
     probe = build_container(spec.get("container", {}), spec.get("wall_height", 0.05), 1.0e3)
@@ -68,7 +68,8 @@ def resolve(spec: dict, target: float = DEFAULT_ERROR_TARGET) -> dict:
     if spec.get("resolution") != "auto":
         return spec
     initial = spec.get("initial")
-    if isinstance(initial, (str, np.ndarray)) or (isinstance(initial, dict) and "heights" in initial):
+    if (isinstance(initial, (str, np.ndarray))
+            or (isinstance(initial, dict) and "heights" in initial)):
         raise SceneError("resolution", "'auto' needs a preset initial scene: a heights array "
                                        "belongs to one grid")
     return {**spec, "resolution": pick_resolution(spec, target)["resolution"]}

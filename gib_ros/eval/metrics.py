@@ -22,7 +22,6 @@ __all__ = ["shape_error", "max_slope_deg", "volume_drift", "symmetry_error",
            "error_against_reference", "STANDARD_GRAVITY"]
 
 
-
 def shape_error(h, grid, h_ref, grid_ref) -> float:
     """Settled-shape error: L1 height difference times cell area, normalised by volume.
 
@@ -111,8 +110,9 @@ def potential_energy(h, dx, density, g=STANDARD_GRAVITY, b=None) -> float:
         e = h * h
     else:
         b = np.asarray(b, dtype=float)
-        e = h * (h + 2.0 * b)            # = (h + b)^2 - b^2, without the cancellation at
-                                         # tiny h (3.6e-62 m films read as rising energy)
+        # = (h + b)^2 - b^2, without the cancellation at tiny h (3.6e-62 m films read as
+        # rising energy)
+        e = h * (h + 2.0 * b)
     return 0.5 * float(density) * float(g) * float(e.sum()) * dx * dx
 
 

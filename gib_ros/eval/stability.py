@@ -1,7 +1,8 @@
 """The stability classification of one run: which failure, if any, a simulator shows.
 
 :func:`classify` drives a simulator through a tilt that ramps up, is held until it settles
-and ramps back, then waits for it to settle again, and labels the run with the first failure that applies:
+and ramps back, then waits for it to settle again, and labels the run with the first
+failure that applies:
 
 * ``non-finite`` : a height became NaN/inf or negative (below -1e-12 m) in some frame;
 * ``volume drift``: |volume + spilled - initial| / initial > VOLUME_TOL at some frame;

@@ -21,7 +21,8 @@ def settle(sim, gravity=None, budget=5000):
 
 def symmetry_error(h):
     """Largest of the mirror-x, mirror-y and 90-degree-rotation differences / max height."""
-    return max(np.abs(h - h[::-1]).max(), np.abs(h - h[:, ::-1]).max(), np.abs(h - np.rot90(h)).max()) / h.max()
+    return max(np.abs(h - h[::-1]).max(), np.abs(h - h[:, ::-1]).max(),
+               np.abs(h - np.rot90(h)).max()) / h.max()
 
 
 def analytic_apex(volume, material):
@@ -32,7 +33,8 @@ def analytic_apex(volume, material):
 def test_a_cone_at_the_angle_of_repose_does_not_collapse(model):
     mat = Scene.from_dict({}).material
     sim = Simulator({"collapse_model": model, "resolution": 0.0065,
-                     "initial": {"preset": "pile", "angle_deg": mat.angle_of_repose_deg, "volume": 3e-4}})
+                     "initial": {"preset": "pile", "angle_deg": mat.angle_of_repose_deg,
+                                 "volume": 3e-4}})
     before = sim.heights.copy()
     for _ in range(50):
         res = sim.step()
@@ -49,10 +51,12 @@ def first_ratio(sim, model):
 
 
 def test_the_cone_at_repose_has_ratio_exactly_one():
-    sim = Simulator({"resolution": 0.0065, "initial": {"preset": "pile", "angle_deg": 40.0, "volume": 3e-4}})
+    sim = Simulator({"resolution": 0.0065,
+                     "initial": {"preset": "pile", "angle_deg": 40.0, "volume": 3e-4}})
     model = TSCollapse(sim.container)
     assert first_ratio(sim, model) == pytest.approx(1.0, abs=1e-12)
-    steeper = Simulator({"resolution": 0.0065, "initial": {"preset": "pile", "angle_deg": 55.0, "volume": 3e-4}})
+    steeper = Simulator({"resolution": 0.0065,
+                         "initial": {"preset": "pile", "angle_deg": 55.0, "volume": 3e-4}})
     assert first_ratio(steeper, model) < 0.9
 
 
@@ -74,7 +78,8 @@ def test_collapse_events_carry_every_field():
     sim = Simulator({"initial": {"preset": "spike", "volume": 3e-4}})
     event = sim.step().events[0]
     d = event.to_dict()
-    assert set(d) >= {"kind", "x", "y", "apex_height", "radius", "ratio", "volume", "steps", "model"}
+    assert set(d) >= {"kind", "x", "y", "apex_height", "radius", "ratio", "volume", "steps",
+                      "model"}
     assert d["kind"] == "collapse" and d["steps"] == sim.scene.collapse_options["steps"]
     assert abs(d["x"]) < 1e-9 and abs(d["y"]) < 1e-9
     assert d["apex_height"] == pytest.approx(sim.scene.initial.max())
@@ -82,7 +87,8 @@ def test_collapse_events_carry_every_field():
 
 
 def test_a_symmetric_pile_stays_symmetric_in_the_proposed_model():
-    sim = Simulator({"resolution": 0.0065, "initial": {"preset": "pile", "angle_deg": 65.0, "volume": 4e-4}})
+    sim = Simulator({"resolution": 0.0065,
+                     "initial": {"preset": "pile", "angle_deg": 65.0, "volume": 4e-4}})
     worst = 0.0
     for _ in range(200):
         sim.step()
@@ -115,7 +121,8 @@ def test_settle_time_follows_the_progress_knob():
 def test_conventional_settle_time_depends_on_the_resolution():
     frames = {}
     for res in (0.013, 0.0065, 0.004):
-        sim = Simulator({"collapse_model": "local", "resolution": res, "initial": {"preset": "spike", "volume": 3e-4}})
+        sim = Simulator({"collapse_model": "local", "resolution": res,
+                         "initial": {"preset": "spike", "volume": 3e-4}})
         frames[res] = settle(sim)
     assert frames[0.004] > frames[0.013]
 
@@ -174,8 +181,9 @@ def test_a_held_tilt_comes_to_rest():
 
 def square_scene(n=7, dx=0.01):
     half = n * dx / 2
-    return Scene.from_dict({"container": {"shape": "polygon", "vertices": [[-half, -half], [half, -half],
-                                                                           [half, half], [-half, half]]},
+    return Scene.from_dict({"container": {"shape": "polygon",
+                                          "vertices": [[-half, -half], [half, -half],
+                                                       [half, half], [-half, half]]},
                             "resolution": dx, "initial": {"preset": "none"}})
 
 
@@ -208,7 +216,8 @@ def test_reduction_drops_candidates_inside_the_cone_of_a_higher_one():
 
 def test_conventional_rule_sets_the_cells_taking_part_to_their_mean():
     dx = 0.01                                  # one row of two cells: each is the other's s1
-    container = Container.build([[-dx, -dx / 2], [dx, -dx / 2], [dx, dx / 2], [-dx, dx / 2]], 0.05, dx)
+    container = Container.build([[-dx, -dx / 2], [dx, -dx / 2], [dx, dx / 2], [-dx, dx / 2]],
+                                0.05, dx)
     assert container.shape == (1, 2)           # a Scene needs 3 cells across; a Container does not
     rule = LocalCollapse(container)
     h = np.array([0.05, 0.0])                  # the inside cells, in scan order

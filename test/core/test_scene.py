@@ -8,7 +8,8 @@ import pytest
 from gib_ros.core.ts_collapse import steps_for
 from hypothesis import given, settings, strategies as st
 
-from gib_ros.core import Container, Scene, SceneError, Simulator, load_material_presets, material_from
+from gib_ros.core import (Container, Scene, SceneError, Simulator, load_material_presets,
+                          material_from)
 from gib_ros.core.container import MAX_GRID_CELLS, points_in_convex_polygon, regular_polygon
 from gib_ros.core.gravity import gravity_from_quaternion, unit_gravity
 from gib_ros.core.material import Material
@@ -113,7 +114,8 @@ def test_default_skillet_is_about_the_papers_317_vertices():
 
 
 convex = st.builds(
-    lambda n, rx, ry, rot: [[rx * math.cos(rot + 2 * math.pi * k / n), ry * math.sin(rot + 2 * math.pi * k / n)]
+    lambda n, rx, ry, rot: [[rx * math.cos(rot + 2 * math.pi * k / n),
+                             ry * math.sin(rot + 2 * math.pi * k / n)]
                             for k in range(n)],
     st.integers(3, 12), st.floats(0.05, 0.2), st.floats(0.05, 0.2), st.floats(0, math.pi))
 
@@ -123,7 +125,8 @@ convex = st.builds(
 def test_presets_put_nothing_outside_and_hold_their_volume(vertices, preset):
     try:
         scene = Scene.from_dict({"container": {"shape": "polygon", "vertices": vertices},
-                                 "resolution": 0.008, "initial": {"preset": preset, "volume": 2e-4}})
+                                 "resolution": 0.008,
+                                 "initial": {"preset": preset, "volume": 2e-4}})
     except SceneError as err:                  # a column may miss every cell of a thin polygon
         assert err.field == "initial"
         return
@@ -142,14 +145,16 @@ def test_circle_mask_is_symmetric():
 def test_flat_vertex_list_from_ros_parameters():
     flat = [v for xy in SQUARE for v in xy]
     a = Scene.from_dict({"container": {"shape": "polygon", "vertices": flat}, "resolution": 0.01})
-    b = Scene.from_dict({"container": {"shape": "polygon", "vertices": SQUARE}, "resolution": 0.01})
+    b = Scene.from_dict({"container": {"shape": "polygon", "vertices": SQUARE},
+                         "resolution": 0.01})
     assert a.container.n_cells == b.container.n_cells == 400
 
 
 def test_set_heights_refuses_bad_arrays_and_keeps_the_state():
     sim = Simulator()
     before = sim.heights.copy()
-    for bad in (np.full(sim.container.shape, np.nan), -np.ones(sim.container.shape), np.zeros((2, 2))):
+    for bad in (np.full(sim.container.shape, np.nan), -np.ones(sim.container.shape),
+                np.zeros((2, 2))):
         with pytest.raises(SceneError):
             sim.set_heights(bad)
         assert np.array_equal(sim.heights, before)

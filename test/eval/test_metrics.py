@@ -11,19 +11,25 @@ from gib_ros.eval.reference import Grid
 
 def test_shape_error_zero_for_same_shape_two_for_disjoint_and_scales_linearly():
     g = Grid(np.ones((6, 6), dtype=bool), 0.01, (0.0, 0.0))
-    a = np.zeros((6, 6)); a[1, 1] = 0.02
-    b = np.zeros((6, 6)); b[4, 4] = 0.02
+    a = np.zeros((6, 6))
+    a[1, 1] = 0.02
+    b = np.zeros((6, 6))
+    b[4, 4] = 0.02
     assert shape_error(a, g, a, g) == 0.0
     assert shape_error(b, g, a, g) == pytest.approx(2.0)
-    half = a.copy(); half[1, 1] = 0.01; half[1, 2] = 0.01
+    half = a.copy()
+    half[1, 1] = 0.01
+    half[1, 2] = 0.01
     assert shape_error(half, g, a, g) == pytest.approx(1.0)
 
 
 def test_shape_error_remaps_a_finer_reference_by_area():
     coarse = Grid(np.ones((4, 4), dtype=bool), 0.03, (0.015, 0.015))
     fine = Grid(np.ones((12, 12), dtype=bool), 0.01, (0.005, 0.005))
-    hf = np.zeros((12, 12)); hf[0:3, 0:3] = 0.02      # exactly coarse cell [0, 0]
-    hc = np.zeros((4, 4)); hc[0, 0] = 0.02
+    hf = np.zeros((12, 12))
+    hf[0:3, 0:3] = 0.02                               # exactly coarse cell [0, 0]
+    hc = np.zeros((4, 4))
+    hc[0, 0] = 0.02
     assert shape_error(hc, coarse, hf, fine) == pytest.approx(0.0, abs=1e-12)
 
 
@@ -44,13 +50,16 @@ def test_max_slope_of_a_ramp_and_of_empty_cells_on_a_tilted_bottom():
     # bottom steeper than any repose: only its own edge is a face (the bare pairs above it
     # have nothing that could fall)
     steep = (math.sin(1.0), 0.0, -math.cos(1.0))
-    berm = np.zeros((8, 8)); berm[:, 7] = 0.02
+    berm = np.zeros((8, 8))
+    berm[:, 7] = 0.02
     assert max_slope_deg(berm, m, dx, gravity=steep) == pytest.approx(
         math.degrees(math.atan2(0.02, dx) - 1.0))
     assert max_slope_deg(np.zeros((8, 8)) + 1e-3, m, dx, gravity=steep) == pytest.approx(
         math.degrees(1.0))                               # a film on that bottom: 1 rad
-    spike = np.zeros((8, 8)); spike[4, 4] = 0.01
-    m2 = m.copy(); m2[4, 5] = False                   # a wall cell does not count
+    spike = np.zeros((8, 8))
+    spike[4, 4] = 0.01
+    m2 = m.copy()
+    m2[4, 5] = False                                  # a wall cell does not count
     assert max_slope_deg(spike, m2, dx) == pytest.approx(45.0)
     assert max_slope_deg(spike, m, dx, stencil=16) == pytest.approx(45.0)
 
@@ -69,18 +78,21 @@ def test_symmetry_error_of_symmetric_and_shifted_piles():
     assert symmetry_error(cone) < 1e-12
     shifted = np.maximum(0.5 - np.hypot(X - 0.1, Y), 0.0)
     assert symmetry_error(shifted) > 0.1
-    tall = np.zeros((5, 7)); tall[2, 3] = 1.0
+    tall = np.zeros((5, 7))
+    tall[2, 3] = 1.0
     assert symmetry_error(tall) == 0.0                # not square: mirrors only
     assert symmetry_error(np.zeros((3, 3))) == 0.0
 
 
 def test_potential_energy_values():
-    h = np.zeros((3, 3)); h[1, 1] = 1.0
+    h = np.zeros((3, 3))
+    h[1, 1] = 1.0
     assert potential_energy(h, 1.0, 1.0, g=2.0) == pytest.approx(1.0)
     assert potential_energy(h, 1.0, 1.0, g=2.0, b=np.zeros((3, 3))) == pytest.approx(1.0)
     # on a bottom at b = 1 the column from 1 to 2 has centre 1.5: rho g A h * 1.5 = 3
     assert potential_energy(h, 1.0, 1.0, g=2.0, b=np.ones((3, 3))) == pytest.approx(3.0)
-    spread = np.zeros((3, 3)); spread[1, 1] = spread[1, 2] = 0.5
+    spread = np.zeros((3, 3))
+    spread[1, 1] = spread[1, 2] = 0.5
     assert potential_energy(spread, 1.0, 1.0) < potential_energy(h, 1.0, 1.0)
 
 

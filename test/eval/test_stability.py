@@ -105,7 +105,8 @@ def test_classify_labels_a_broken_simulator():
 
 
 @settings(max_examples=25, deadline=None)
-@given(heights=random_piles, tilt=st.floats(-0.6, 0.6), friction=st.sampled_from([None, 5.0, 20.0]))
+@given(heights=random_piles, tilt=st.floats(-0.6, 0.6),
+       friction=st.sampled_from([None, 5.0, 20.0]))
 def test_reference_energy_never_rises_on_a_tilted_bottom_either(heights, tilt, friction):
     """On h + b the energy rho g ((h + b)^2 - b^2) / 2 falls too (the same bound applies to
     the potential z = h + b), with and without sliding over the bottom."""
