@@ -1,0 +1,68 @@
+"""Edges of the core that the mutation run found unpinned: tipping over, the config search
+order, the paper's Gaussian TS."""
+import sys
+
+import numpy as np
+import pytest
+
+from gib_ros.core import SpillEvent, Simulator, config_files
+from gib_ros.core.gravity import TIPPED_OVER_DEG, tilt_angle_deg
+
+
+@pytest.mark.parametrize("g", [(1.0, 0.0, 0.0), (0.0, -1.0, 0.001), (0.0, 0.0, 1.0)])
+def test_tipped_over_everything_pours_out_at_once_and_is_counted(g):
+    sim = Simulator({})
+    v0 = sim.volume
+    assert tilt_angle_deg(g) > TIPPED_OVER_DEG
+    res = sim.step(gravity=g)
+    assert res.spilled_volume == pytest.approx(v0) and res.volume == 0.0 and res.moved
+    assert sim.volume == 0.0 and sim.spilled == pytest.approx(v0) and sim.settled
+    assert [type(e) for e in res.events] == [SpillEvent]
+    ev = res.events[0].to_dict()
+    assert ev["kind"] == "spill" and ev["volume"] == pytest.approx(v0)
+    assert ev["total_spilled"] == pytest.approx(v0) and ev["x"] is None
+    assert np.all(np.asarray(sim.heights) == 0.0)
+    again = sim.step(gravity=g)
+    assert again.idle and again.spilled_volume == 0.0 and sim.spilled == pytest.approx(v0)
+
+
+def test_config_dirs_are_searched_in_their_documented_order(tmp_path, monkeypatch):
+    env, ament1, ament2, prefix = (tmp_path / n for n in ("env", "a1", "a2", "prefix"))
+    for d in (env, ament1 / "share/gib_ros/config", ament2 / "share/gib_ros/config",
+              prefix / "share/gib_ros/config"):
+        d.mkdir(parents=True)
+    (tmp_path / "missing").mkdir()
+    monkeypatch.setenv("GIB_ROS_CONFIG_DIR", str(env))
+    monkeypatch.setenv("AMENT_PREFIX_PATH",
+                       f"{ament1}:{tmp_path / 'nowhere'}::{ament2}")
+    monkeypatch.setattr(sys, "prefix", str(prefix))
+    dirs = config_files.config_dirs()
+    source = config_files.__file__.rsplit("/gib_ros/", 1)[0] + "/config"
+    assert [str(d) for d in dirs] == [str(env), str(ament1 / "share/gib_ros/config"),
+                                      str(ament2 / "share/gib_ros/config"),
+                                      str(prefix / "share/gib_ros/config"), source]
+    (ament2 / "share/gib_ros/config/materials.yaml").write_text("x: {}\n")
+    assert config_files.config_path("materials.yaml") == \
+        ament2 / "share/gib_ros/config/materials.yaml"
+    monkeypatch.delenv("GIB_ROS_CONFIG_DIR")
+    monkeypatch.delenv("AMENT_PREFIX_PATH")
+    assert [str(d) for d in config_files.config_dirs()] == [
+        str(prefix / "share/gib_ros/config"), source]
+
+
+def test_the_papers_gaussian_ts_collapses_a_spike_and_keeps_the_volume():
+    """surface: gaussian (§III.B as printed): the spike comes down, volume exact; on a level
+    pan its TS would lift material around the apex, is refused, and the collapse stops with
+    the apex still above the cone's (the ts_collapse docstring measures 5x at 6.5 mm)."""
+    spec = {"resolution": 0.0065, "avalanche": False, "initial": {"preset": "spike",
+                                                               "volume": 3e-4}}
+    cone = Simulator({**spec, "collapse_options": {"surface": "cone"}})
+    gauss = Simulator({**spec, "collapse_options": {"surface": "gaussian"}})
+    top = gauss.heights.max()
+    for sim in (cone, gauss):
+        for _ in range(200):
+            sim.step()
+        assert sim.volume == pytest.approx(sim.initial_volume, rel=1e-12)
+    assert gauss.heights.max() < 0.2 * top
+    assert gauss.heights.max() > 2.0 * cone.heights.max()
+    assert np.count_nonzero(gauss.heights) > np.count_nonzero(cone.heights)
