@@ -54,8 +54,8 @@ def test_the_papers_gaussian_ts_collapses_a_spike_and_keeps_the_volume():
     """surface: gaussian (§III.B as printed): the spike comes down, volume exact; on a level
     pan its TS would lift material around the apex, is refused, and the collapse stops with
     the apex still above the cone's (the ts_collapse docstring measures 5x at 6.5 mm)."""
-    spec = {"resolution": 0.0065, "avalanche": False, "initial": {"preset": "spike",
-                                                               "volume": 3e-4}}
+    spec = {"resolution": 0.0065, "avalanche": False,
+            "initial": {"preset": "spike", "volume": 3e-4}}
     cone = Simulator({**spec, "collapse_options": {"surface": "cone"}})
     gauss = Simulator({**spec, "collapse_options": {"surface": "gaussian"}})
     top = gauss.heights.max()
