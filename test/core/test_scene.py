@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 
 from gib_ros.core import (Container, Scene, SceneError, Simulator, load_material_presets,
                           material_from)
-from gib_ros.core.container import MAX_GRID_CELLS, points_in_convex_polygon, regular_polygon
+from gib_ros.core.container import MAX_GRID_CELLS, regular_polygon
 from gib_ros.core.gravity import gravity_from_quaternion, unit_gravity
 from gib_ros.core.material import Material
 from gib_ros.core.scene import DEFAULTS, INITIAL_VOLUME, MIN_CELLS_ACROSS
@@ -133,8 +133,16 @@ def test_presets_put_nothing_outside_and_hold_their_volume(vertices, preset):
     c = scene.container
     assert np.all(scene.initial[~c.mask] == 0.0)
     assert c.volume(scene.initial) == pytest.approx(2e-4, rel=1e-9)
+    # an independent oracle (matplotlib's ray casting) away from the edges, where a
+    # centre on the boundary may go either way
+    from matplotlib.path import Path
     X, Y = c.grid_xy()
-    assert np.array_equal(c.mask, points_in_convex_polygon(c.vertices, X, Y))
+    points = np.column_stack([X.ravel(), Y.ravel()])
+    path = Path(np.asarray(c.vertices))
+    a = path.contains_points(points, radius=1e-7).reshape(X.shape)
+    b = path.contains_points(points, radius=-1e-7).reshape(X.shape)
+    clear = a == b
+    assert np.array_equal(c.mask[clear], a[clear]) and clear.mean() > 0.9
 
 
 def test_circle_mask_is_symmetric():
