@@ -13,6 +13,7 @@ import sys
 import numpy as np
 
 from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
+from gib_ros.eval.stability import METHODS
 
 
 def _masked(sim):
@@ -32,6 +33,11 @@ def _image(ax, sim, title, vmax):
     return im
 
 
+#: Row labels of the methods (gib_ros.eval.stability.METHODS).
+LABELS = {"default": "default: TS + avalanche", "ts": "TS alone (§III)",
+          "local": "conventional (§II.C)"}
+
+
 def collapse_figure(path="docs/collapse.png", frames=(0, 3, 6, 12, 40)):
     """A 65-degree heap collapsing on a level skillet, both models, same frames."""
     import matplotlib
@@ -41,8 +47,8 @@ def collapse_figure(path="docs/collapse.png", frames=(0, 3, 6, 12, 40)):
              "initial": {"preset": "pile", "angle_deg": 65.0, "volume": 3e-4}}
     fig, axes = plt.subplots(3, len(frames), figsize=(2.3 * len(frames), 7.4))
     vmax = Simulator(scene).heights.max() * 1000.0
-    for row, model in enumerate(("ts", "local")):
-        sim = Simulator({**scene, "collapse_model": model})
+    for row, model in enumerate(("default", "local")):
+        sim = Simulator({**METHODS[model], **scene})
         done = 0
         sections = []
         for col, frame in enumerate(frames):
@@ -51,7 +57,7 @@ def collapse_figure(path="docs/collapse.png", frames=(0, 3, 6, 12, 40)):
                 done += 1
             im = _image(axes[row, col], sim, f"{model}: frame {frame}", vmax)
             sections.append(_masked(sim)[sim.container.ny // 2])
-        axes[row, 0].set_ylabel({"ts": "proposed (§III)", "local": "conventional (§II.C)"}[model])
+        axes[row, 0].set_ylabel(LABELS[model])
         ax = axes[2, row * 2] if row == 0 else axes[2, 2]
         for frame, s in zip(frames, sections):
             ax.plot(sim.container.x * 100, s, label=f"frame {frame}")
@@ -82,9 +88,9 @@ def tilt_figure(path="docs/tilt.png"):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     times = (0.0, 0.5, 1.0, 2.0, 3.0)   # s; tilt ramps over 0.5 s, held, level at 2.5 s
-    fig, axes = plt.subplots(2, len(times), figsize=(2.3 * len(times), 5.0))
-    for row, model in enumerate(("ts", "local")):
-        sim = Simulator({"collapse_model": model})
+    fig, axes = plt.subplots(3, len(times), figsize=(2.3 * len(times), 7.4))
+    for row, model in enumerate(("default", "ts", "local")):
+        sim = Simulator(METHODS[model])
         vmax = 50.0
         frame = 0
         for col, t in enumerate(times):
@@ -94,8 +100,8 @@ def tilt_figure(path="docs/tilt.png"):
                 sim.step(gravity=gravity_from_quaternion(*quaternion_from_tilt(0.0, tilt)))
                 frame += 1
             tilt_now = 25.0 * min(1.0, t / 0.5) if t < 2.5 else 0.0
-            im = _image(axes[row, col], sim, f"{model}: t = {t:.1f} s, tilt {tilt_now:.0f}°", vmax)
-        axes[row, 0].set_ylabel({"ts": "proposed (§III)", "local": "conventional (§II.C)"}[model])
+            im = _image(axes[row, col], sim, f"t = {t:.1f} s, tilt {tilt_now:.0f}°", vmax)
+        axes[row, 0].set_ylabel(LABELS[model])
     fig.colorbar(im, ax=axes, shrink=0.6, label="height (mm)")
     fig.suptitle("Default skillet: tilted 25° towards +x (friction 18°), "
                  "held, back level at 2.5 s", fontsize=11)
