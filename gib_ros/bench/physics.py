@@ -22,6 +22,8 @@ import argparse
 import json
 import sys
 
+import numpy as np
+
 from ..core import Scene, Simulator
 from ..eval import scenes
 from ..eval.stability import METHODS, SLOPE_TOL_DEG, classify
@@ -90,6 +92,47 @@ def run_physics(method: str = "default", quick: bool = False, log=None) -> list:
     return rows
 
 
+def equilibria_rows(grids=(64, 128), dts=(1.0 / 240.0, 1.0 / 30.0), log=None) -> list:
+    """The default model against the analytic least-motion equilibria
+    (:mod:`gib_ros.eval.equilibria`) on a 0.3 m square pan with 0.2 m walls: cylinders of
+    radius 0.04 m and aspect 0.3, 1 and 3, a cliff 0.03 m high, and a 3e-4 m^3 spike, each
+    settled at each dt (the spike at 1/60 s). Rows: {"scene", "cells", "dt", "l1" (L1 /
+    volume), "settle_s" (simulated), "steepest_deg", "symmetry"}."""
+    from ..eval import equilibria as eq
+    from ..eval.metrics import max_slope_deg, symmetry_error
+    angle = Scene.from_dict({}).material.angle_of_repose_deg
+    cases = [(f"cylinder{a:g}", lambda c, a=a: eq.column(c, 0.04, a * 0.04),
+              lambda c, a=a: eq.cylinder(c, 0.04, a * 0.04, angle)) for a in (0.3, 1.0, 3.0)]
+    cases.append(("cliff", lambda c: eq.layer(c, 0.03, (1.0, 0.0)),
+                  lambda c: eq.cliff(c, 0.03, angle, (1.0, 0.0))))
+    rows = []
+    for n in grids:
+        pan = scenes.square_pan(0.3, n, wall_height=0.2)
+        c = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
+        runs = [(name, {"heights": start(c)}, end(c), dt) for name, start, end in cases
+                for dt in dts]
+        runs.append(("spike", {"preset": "spike", "volume": VOLUME}, eq.cone(c, VOLUME, angle),
+                     1.0 / 60.0))
+        for name, init, ref, dt in runs:
+            sim = Simulator({**pan, "initial": init})
+            t = 0.0
+            while t < 20.0 and not sim.settled:
+                sim.step(dt=dt)
+                t += dt
+            h = np.asarray(sim.heights)
+            rows.append({"scene": name, "cells": n * n, "dt": dt,
+                         "l1": float(np.abs(h - ref).sum() / ref.sum()), "settle_s": t,
+                         "settled": sim.settled,
+                         "steepest_deg": max_slope_deg(h, c.mask, c.resolution),
+                         "symmetry": symmetry_error(h)})
+            if log:
+                r = rows[-1]
+                log(f"{name:12s} {n}^2 dt {dt:.4f}: L1 {r['l1']:.4f}, settled in "
+                    f"{r['settle_s']:.2f} s, steepest {r['steepest_deg']:.2f} deg, "
+                    f"symmetry {r['symmetry']:.4f}")
+    return rows
+
+
 def summary(rows) -> dict:
     """Counts of labels and the worst figures over ``rows``."""
     labels = {}
@@ -110,10 +153,14 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="a handful of runs")
     parser.add_argument("--json", action="store_true", help="rows and summary as JSON on stdout")
     parser.add_argument("--method", default="default", choices=sorted(METHODS))
+    parser.add_argument("--equilibria", action="store_true",
+                        help="also the default model against the analytic equilibria")
     args = parser.parse_args(argv)
     log = (lambda s: print(s, file=sys.stderr, flush=True))
     rows = run_physics(args.method, args.quick, log=log)
     out = {"summary": summary(rows), "rows": rows}
+    if args.equilibria:
+        out["equilibria"] = equilibria_rows(log=log)
     if args.json:
         json.dump(out, sys.stdout, indent=1, default=float)
         sys.stdout.write("\n")
