@@ -5,8 +5,10 @@
   ros__parameters:
     rate_hz: 60.0              # steps per second, dt = 1 / rate_hz        [1, 1000]
     keepalive_s: 1.0           # republish an unchanged height field this often, s [0.01, 3600]
-    frame_id: container        # header.frame_id of gib/height_field and gib/grid_info
+    marker_rate_hz: 10.0       # gib/markers at most this often, when the field changed [0.1, 100]
+    frame_id: container        # header.frame_id of gib/height_field, gib/markers, gib/grid_info
     step_on_pose: false        # also step as soon as a pose arrives (benchmarks); read-only
+    start_paused: false        # start paused (gib/pause false resumes, gib/step steps); read-only
     container:
       shape: circle            # circle | polygon
       radius: 0.13             # m (circle)                                  [0.005, 5]

@@ -75,12 +75,14 @@ def field_volume(heights, resolution):
     return float(np.nansum(np.asarray(heights, dtype=float)) * resolution * resolution)
 
 
-def grid_info_dict(sim, frame_id):
-    """The gib/grid_info payload: the geometry a consumer of gib/height_field needs."""
+def grid_info_dict(sim, frame_id, rate_hz):
+    """The gib/grid_info payload: the geometry a consumer of gib/height_field needs, and the
+    node's ``rate_hz`` (steps/s; dt = 1 / rate_hz s), which a replay needs to the bit."""
     c = sim.container
     m = sim.material
     return {
         'frame_id': frame_id,
+        'rate_hz': float(rate_hz),
         'encoding': ENCODING,
         'resolution': float(c.resolution),
         'width': int(c.nx),

@@ -34,10 +34,14 @@ SIMULATOR_PARAMS = (
     Spec('keepalive_s', 1.0, 'The height field is published when it changed or the pose '
          'changed, and at least every keepalive_s seconds.', range=(0.01, 3600.0),
          scene=False),
-    Spec('frame_id', 'container', 'header.frame_id of gib/height_field and of gib/grid_info.',
-         scene=False),
+    Spec('marker_rate_hz', 10.0, 'gib/markers is published when the height field changed, '
+         'at most this many times per second.', range=(0.1, 100.0), scene=False),
+    Spec('frame_id', 'container', 'header.frame_id of gib/height_field, gib/markers and '
+         'gib/grid_info.', scene=False),
     Spec('step_on_pose', False, 'Step once as soon as each pose arrives (latency '
          'benchmarks), in addition to the timer.', read_only=True, scene=False),
+    Spec('start_paused', False, 'Start with stepping paused (gib/pause false resumes, '
+         'gib/step steps once).', read_only=True, scene=False),
     Spec('container.shape', _CONTAINER['shape'], "Container bottom: 'circle' (a regular "
          "polygon of container.sides sides) or 'polygon' (container.vertices).",
          choices=('circle', 'polygon')),

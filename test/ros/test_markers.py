@@ -181,7 +181,7 @@ def test_from_grid_info_matches_the_array_call():
     sim = Simulator({})
     c = sim.container
     h = convert.height_field_array(sim)
-    info = convert.grid_info_dict(sim, 'pan')
+    info = convert.grid_info_dict(sim, 'pan', 60.0)
     a = markers.marker_array_from_grid_info(h, info)
     b = markers.marker_array(h, c.origin, c.resolution, c.vertices, c.wall_height,
                              mask=c.mask, frame_id='pan')

@@ -99,10 +99,11 @@ def _time(t):
     return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))
 
 
-def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn'):
+def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn', rate_in_info=True):
     """A recording as the node would make it: a settled heap, poses at 30 Hz received 5 ms
     after a step, steps every P. The step i runs under the latest pose received before step
-    i - delay_steps (delay 1: the executor ran the timer before a waiting pose)."""
+    i - delay_steps (delay 1: the executor ran the timer before a waiting pose).
+    ``rate_in_info`` False: gib/grid_info without rate_hz, as older nodes sent it."""
     sim = Simulator({})
     sim.set_heights(record.settled_float32_heights(sim.scene, P))
     poses = []
@@ -114,7 +115,10 @@ def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn'):
         w.add_channel(ns + '/gib/grid_info', 'std_msgs/msg/String')
         w.add_channel(ns + '/gib/height_field', 'sensor_msgs/msg/Image')
         w.add_channel(ns + '/container/pose', 'geometry_msgs/msg/PoseStamped')
-        info = convert.to_json(convert.grid_info_dict(sim, 'container'))
+        info = convert.grid_info_dict(sim, 'container', 1.0 / P)
+        if not rate_in_info:
+            del info['rate_hz']
+        info = convert.to_json(info)
         w.write(ns + '/gib/grid_info', serialize_message(String(data=info)), (T0 - 0.5) * 1e9)
         for t, q in poses:
             msg = convert.pose_stamped(q, _time(t), 'world')
@@ -145,6 +149,8 @@ def synthetic(tmp_path_factory):
         out[delay] = d / ('delay%d.mcap' % delay)
         changes = make_synthetic_session(out[delay], delay)
     out['changes'] = changes
+    out['no_rate'] = d / 'no_rate.mcap'
+    make_synthetic_session(out['no_rate'], 0, rate_in_info=False)
     return out
 
 
@@ -154,8 +160,16 @@ def test_check_replays_a_synthetic_session_exactly(synthetic):
     assert r['fields_compared'] > 100 and r['steps_ambiguous'] == synthetic['changes'] > 3
     assert r['l1_max'] < 1e-6 and r['max_abs_dh_m'] < 1e-6     # float32 rounding only
     assert r['steps_attributed_late'] == 0
-    assert r['rate_hz'] == 60.0 and r['rate_source'].startswith('stamps')
+    assert r['rate_hz'] == 60.0 and r['rate_source'] == 'grid_info'
     assert r['start_field'] == 0 and r['spilled_replayed_m3'] >= 0.0
+
+
+def test_check_takes_the_rate_from_the_stamps_without_grid_info_rate(synthetic):
+    """A recording of a node that did not send rate_hz: the rate comes from the stamps,
+    rounded to the node's 60 exactly, and the replay is as exact."""
+    r = record.check_session(synthetic['no_rate'])
+    assert r['ok'] and r['l1_max'] < 1e-6, r
+    assert r['rate_hz'] == 60.0 and r['rate_source'].startswith('stamps')
 
 
 def test_check_finds_poses_the_node_took_a_step_late(synthetic):
@@ -305,7 +319,11 @@ def test_gib_record_records_a_live_simulator_and_closes_on_sigint_or_duration(
         assert counts[ns + '/gib/height_field'] >= 1
         assert counts[ns + '/container/pose'] >= 5
         assert types[ns + '/gib/height_field'] == 'sensor_msgs/msg/Image'
-        assert ns + '/gib/markers' not in counts             # nobody published it
+        assert types[ns + '/gib/markers'] == 'visualization_msgs/msg/MarkerArray'
+        assert counts[ns + '/gib/markers'] >= 1               # transient local too
+        qos = next(ch.metadata for ch in s.channels.values()
+                   if ch.topic == ns + '/gib/markers')['offered_qos_profiles']
+        assert 'durability: transient_local' in qos and 'reliability: reliable' in qos
 
 
 def test_gib_replay_publishes_the_recorded_poses_in_order(ros_context, executor, spin_until):

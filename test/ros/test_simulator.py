@@ -101,7 +101,7 @@ def test_a_tilt_moves_the_material(ros_context, executor, spin_until, layer_file
     executor.add_node(node)
     probe = Probe(ros_context, executor)
     assert spin_until(executor, lambda: probe.fields)
-    info = convert.grid_info_dict(node.simulator, 'container')
+    info = convert.grid_info_dict(node.simulator, 'container', 100.0)
     level = convert.image_to_heights(probe.fields[-1])
     assert abs(centroid_x(level, info)) < 1e-6
     # Pitch 25 deg (past the friction angle) lowers the +x edge: the layer slides to +x.
@@ -134,11 +134,16 @@ def test_grid_info_reaches_a_late_subscriber(ros_context, executor, spin_until):
     assert info['material']['angle_of_repose_deg'] == pytest.approx(
         node.simulator.material.angle_of_repose_deg)
     assert info['collapse_model'] == 'ts'
+    assert info['rate_hz'] == 60.0 and type(info['rate_hz']) is float
     # re-sent on change
     n = len(late.infos)
     assert node.set_parameters([Parameter('collapse_model', value='local')])[0].successful
     assert spin_until(executor, lambda: len(late.infos) > n)
     assert late.infos[-1]['collapse_model'] == 'local'
+    n = len(late.infos)
+    assert node.set_parameters([Parameter('rate_hz', value=90)])[0].successful
+    assert spin_until(executor, lambda: len(late.infos) > n)
+    assert late.infos[-1]['rate_hz'] == 90.0
 
 
 @pytest.fixture
