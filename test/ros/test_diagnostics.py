@@ -1,5 +1,7 @@
 """StepStats and the /diagnostics message, driven by synthetic timings (no clock, no ROS
 for the stats)."""
+import time
+
 import pytest
 
 from gib_ros.ros import diagnostics
@@ -125,3 +127,75 @@ def test_diagnostic_array_message():
     t = run_steps(s2, 0.0, 1.0, 60.0)
     ok = diagnostics.diagnostic_array(s2.report(t), 'gib_simulator')
     assert ok.status[0].level == DiagnosticStatus.OK
+
+
+# --- through the node, in its own process ----------------------------------------------------
+def test_node_diagnostics_warn_when_starved_and_come_back_to_ok(
+        ros_context, executor, spin_until):
+    """rate_hz 1000 on a fine grid whose pile keeps moving: more than the host can step, so
+    /diagnostics warns; at rate_hz 20 it is OK again; a rejected pose warns once."""
+    import math
+    import signal
+
+    rclpy = pytest.importorskip('rclpy')
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import PoseStamped
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    from gib_ros.core import quaternion_from_tilt
+    from gib_ros.ros import convert
+
+    from children import Child, script
+
+    ns = '/diag_proc'
+    name = ns + '/gib_simulator'
+    argv = [script('gib_simulator'), '--ros-args', '-r', '__ns:=' + ns, '-p',
+            'resolution:=0.003', '-p', 'rate_hz:=1000.0', '-p', 'marker_rate_hz:=1.0']
+    with Child(argv) as proc:
+        node = rclpy.create_node('diag_client', namespace=ns, context=ros_context)
+        executor.add_node(node)
+        statuses = []
+        node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: statuses.extend(s for s in m.status if s.name == name), 10)
+        pub = node.create_publisher(PoseStamped, 'container/pose', 10)
+        t0 = time.monotonic()
+
+        def slosh():              # +-25 deg every 0.3 s: the pile never comes to rest
+            pitch = 25.0 if int((time.monotonic() - t0) / 0.3) % 2 else -25.0
+            pub.publish(convert.pose_stamped(quaternion_from_tilt(0.0, pitch)))
+            return True
+
+        def seen(level, target, since=0, text=''):
+            return any(s.level == level and text in s.message
+                       and {kv.key: kv.value for kv in s.values}['target rate'] == target
+                       for s in statuses[since:])
+
+        warn = DiagnosticStatus.WARN
+        starved = lambda: seen(warn, '1000 steps/s', 0, 'below 90 %')  # noqa: E731
+        assert spin_until(executor, lambda: (slosh() and starved())
+                          or proc.proc.poll() is not None, timeout=90), (proc.err, statuses)
+        s = next(s for s in statuses if s.level == warn)
+        values = {kv.key: kv.value for kv in s.values}
+        assert float(values['achieved rate'].split()[0]) < 900.0, values
+        assert values['step time p99'].endswith(' ms') and values['volume'].endswith('m^3')
+        client = node.create_client(SetParameters, name + '/set_parameters')
+        assert spin_until(executor, client.service_is_ready, timeout=30)
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(
+            name='rate_hz', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                 double_value=20.0))]))
+        assert spin_until(executor, future.done, timeout=30)
+        assert future.result().results[0].successful
+        n = len(statuses)
+        assert spin_until(executor, lambda: seen(DiagnosticStatus.OK, '20 steps/s', n),
+                          timeout=60), [(s.level, s.message) for s in statuses[n:]]
+        pub.publish(convert.pose_stamped((math.nan, 0.0, 0.0, 1.0)))
+        n = len(statuses)
+        assert spin_until(executor, lambda: seen(warn, '20 steps/s', n, 'pose(s) rejected'),
+                          timeout=30)
+        n = len(statuses)
+        assert spin_until(executor, lambda: seen(DiagnosticStatus.OK, '20 steps/s', n),
+                          timeout=30)
+        assert {kv.key: kv.value for kv in statuses[-1].values}['poses rejected'] == '1'
+        assert proc.stop(signal.SIGINT) == 0, proc.err

@@ -1,5 +1,7 @@
 """gib/markers builders: the surface mesh follows the field, the rim follows the polygon, and
 the messages survive serialization with every float intact."""
+import time
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -193,3 +195,89 @@ def test_from_grid_info_matches_the_array_call():
 
     assert content(a) == content(b)
     assert content(a)[0][0] == 'pan' and len(content(a)[0][6]) > 0
+
+
+# --- through the node: gib/markers as a subscriber gets it ----------------------------------
+SQUARE = [-0.1, -0.08, 0.1, -0.08, 0.1, 0.08, -0.1, 0.08]
+
+
+def _stamp_ns(header):
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def test_node_markers_follow_the_field_and_the_rim_follows_the_polygon(ros_context, executor,
+                                                                       spin_until):
+    import json
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+
+    from gib_ros.core import quaternion_from_tilt
+    from gib_ros.ros.simulator_node import make_simulator_node
+
+    latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.RELIABLE)
+    node = make_simulator_node({'container.shape': 'polygon', 'container.vertices': SQUARE,
+                                'container.wall_height': 0.03, 'frame_id': 'pan',
+                                'marker_rate_hz': 5, 'rate_hz': 60}, context=ros_context,
+                               namespace='/mk')
+    executor.add_node(node)
+    probe = rclpy.create_node('marker_probe', namespace='/mk', context=ros_context)
+    executor.add_node(probe)
+    arrays, fields, infos, n_fields = [], {}, [], []
+
+    def on_field(m):
+        fields.setdefault(_stamp_ns(m.header), m)
+        n_fields.append(1)
+    probe.create_subscription(MarkerArray, 'gib/markers', arrays.append, latched)
+    probe.create_subscription(Image, 'gib/height_field', on_field, reliable)
+    probe.create_subscription(String, 'gib/grid_info', lambda m: infos.append(json.loads(m.data)),
+                              latched)
+    pub = probe.create_publisher(PoseStamped, 'container/pose', 10)
+    assert spin_until(executor, lambda: arrays and infos)
+    info = infos[-1]
+    # tilt past the friction angle for 2 s: the pile slides, the field changes every step
+    q = quaternion_from_tilt(0.0, 30.0)
+    t_start = node.get_clock().now().nanoseconds
+    n0 = len(arrays)
+    end = time.monotonic() + 2.0
+    spin_until(executor, lambda: (pub.publish(convert.pose_stamped(q)) or True)
+               and time.monotonic() > end, timeout=20)
+    moving = arrays[n0:]
+    elapsed = (node.get_clock().now().nanoseconds - t_start) * 1e-9
+    assert 3 <= len(moving) <= elapsed * 5 + 2            # at most marker_rate_hz
+    for ma in arrays:
+        surface, rim = ma.markers
+        assert surface.header.frame_id == rim.header.frame_id == 'pan'
+        field = fields[_stamp_ns(surface.header)]       # the field it was drawn from
+        h = convert.image_to_heights(field)
+        n = markers.surface_triangle_count(h)
+        assert n > 0 and len(surface.points) == 3 * n == len(surface.colors)
+        pts = np.array([(p.x, p.y, p.z) for p in surface.points])
+        col = np.array([(k.r, k.g, k.b, k.a) for k in surface.colors])
+        cols = np.rint((pts[:, 0] - info['origin'][0]) / info['resolution']).astype(int)
+        rows = np.rint((pts[:, 1] - info['origin'][1]) / info['resolution']).astype(int)
+        assert np.allclose(pts[:, 2], np.nan_to_num(h[rows, cols]), atol=1e-7)
+        assert np.allclose(col, markers.height_colors(pts[:, 2], 0.03), atol=1e-6)
+        ring = np.array([(p.x, p.y, p.z) for p in rim.points])
+        assert np.allclose(ring[:-1, :2], np.reshape(SQUARE, (-1, 2)))
+        assert np.allclose(ring[-1], ring[0]) and np.all(ring[:, 2] == 0.03)
+    # each one shows a new state of the field
+    assert len({_stamp_ns(ma.markers[0].header) for ma in moving}) == len(moving)
+    # the field stops changing (paused): keep-alive fields go on, no new markers
+    node.set_paused(True)
+    spin_until(executor, lambda: False, timeout=0.3)
+    n1, f1 = len(arrays), len(n_fields)
+    assert not spin_until(executor, lambda: len(arrays) > n1, timeout=2.5)
+    assert len(n_fields) > f1
+    # a late joiner gets the picture of the latest field (transient local)
+    late = []
+    probe.create_subscription(MarkerArray, 'gib/markers', late.append, latched)
+    assert spin_until(executor, lambda: late)
+    assert _stamp_ns(late[-1].markers[0].header) == _stamp_ns(arrays[-1].markers[0].header)
