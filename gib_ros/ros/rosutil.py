@@ -1,4 +1,5 @@
-"""rclpy plumbing shared by the nodes: parameter declaration from a Spec table, main()."""
+"""rclpy plumbing shared by the nodes: parameter declaration from a Spec table, main(), and
+the exit guard that bounds the DDS teardown."""
 import sys
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -101,6 +102,89 @@ def one_line(exc):
     return ' '.join(str(exc).split()) or type(exc).__name__
 
 
+#: Longest the DDS teardown of a console script may take (s) before :func:`exit_guard` ends
+#: the process; a clean one takes well under a second, a few on a loaded host.
+TEARDOWN_GRACE_S = 10.0
+
+
+def exit_guard(seconds, code):
+    """Guarantee that this process ends within ``seconds`` with exit ``code``: arm it before
+    the DDS teardown of a console script (destroy_node, rclpy.try_shutdown and the
+    interpreter's exit), which may hang for good.
+
+    Why: the Fast DDS of the PyPI ROS wheels (3.2, built with GCC 8's libstdc++) waits for
+    running participant-listener callbacks with ``condition_variable::wait_until(lock,
+    steady_clock::time_point::max())``; that header converts the deadline to the system
+    clock, overflows it to a negative time with negative nanoseconds, and
+    ``pthread_cond_timedwait`` refuses it with EINVAL without ever unlocking. So
+    ``DomainParticipant::set_listener(nullptr)``, which rmw_fastrtps calls when the
+    context's last node is destroyed, spins forever holding the participant's mutex if a
+    discovery callback is running in a receive thread at that moment, since that callback
+    needs the same mutex to finish. It is running when peers leave at the same time (every
+    node of a launch or a terminal gets Ctrl-C together), more often on a busy host. The
+    spinning thread holds the GIL, so no Python thread can act.
+
+    Hence native means only: ``faulthandler`` dumps every thread's Python stack to stderr
+    at ``seconds`` (the report of the hang), and a POSIX timer (``timer_create`` with
+    SIGEV_THREAD, glibc on 64-bit Linux) calls libc ``_exit(code)`` in a thread of its own
+    half a second later; without such a timer faulthandler itself ends the process, with
+    exit code 1. Nothing is undone: call it once the process is on its way out. Returns
+    True if the timer was armed.
+    """
+    import faulthandler
+    try:
+        faulthandler.dump_traceback_later(seconds, exit=False, file=sys.__stderr__)
+    except (AttributeError, ValueError, OSError):       # no usable stderr
+        pass
+    if _native_exit_timer(seconds + 0.5, code):
+        return True
+    faulthandler.dump_traceback_later(seconds, exit=True, file=sys.__stderr__)
+    return False
+
+
+_TIMERS = []                   # keep the ctypes objects the armed timers point to
+
+
+def _native_exit_timer(seconds, code):
+    """timer_create(CLOCK_MONOTONIC, SIGEV_THREAD) whose expiry runs ``_exit(code)``: needs
+    neither the GIL nor the main thread. False where that is not available."""
+    if not sys.platform.startswith('linux'):
+        return False
+    import ctypes
+    if ctypes.sizeof(ctypes.c_void_p) != 8:
+        return False
+
+    class SigEvent(ctypes.Structure):      # struct sigevent of glibc, 64-bit: 64 bytes
+        _fields_ = [('sigev_value', ctypes.c_void_p), ('sigev_signo', ctypes.c_int),
+                    ('sigev_notify', ctypes.c_int), ('function', ctypes.c_void_p),
+                    ('attributes', ctypes.c_void_p), ('pad', ctypes.c_int * 8)]
+
+    class TimeSpec(ctypes.Structure):
+        _fields_ = [('tv_sec', ctypes.c_long), ('tv_nsec', ctypes.c_long)]
+
+    class ITimerSpec(ctypes.Structure):
+        _fields_ = [('it_interval', TimeSpec), ('it_value', TimeSpec)]
+
+    sigev_thread, clock_monotonic = 2, 1
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        exit_fn = ctypes.cast(libc._exit, ctypes.c_void_p).value
+        # the notify function gets union sigval by value: _exit reads sival_int = code
+        event = SigEvent(sigev_value=int(code) or None, sigev_notify=sigev_thread,
+                         function=exit_fn)
+        timer = ctypes.c_void_p()
+        if libc.timer_create(clock_monotonic, ctypes.byref(event), ctypes.byref(timer)):
+            return False
+        whole = int(seconds)
+        spec = ITimerSpec(it_value=TimeSpec(whole, int((seconds - whole) * 1e9)))
+        if libc.timer_settime(timer, 0, ctypes.byref(spec), None):
+            return False
+    except (OSError, AttributeError, ValueError):
+        return False
+    _TIMERS.append((event, timer))
+    return True
+
+
 def run_node(factory, prog, args=None):
     """rclpy.init, build the node with ``factory()``, spin until Ctrl-C or shutdown.
 
@@ -112,9 +196,14 @@ def run_node(factory, prog, args=None):
     odd RuntimeError). Whatever spin raises once a signal came or the context is down is
     the shutdown race (``failed to initialize wait set: the given context is not valid``, a
     publish on the dead context) and ends the node cleanly. Any other exception, e.g. a bug
-    in a callback, propagates with its traceback (exit 1).
+    in a callback, is printed with its traceback and returns 1.
+
+    The teardown that follows (destroy_node, try_shutdown, the interpreter's exit) is
+    bounded by :func:`exit_guard`: after TEARDOWN_GRACE_S the process ends with the code
+    it was going to return, whatever Fast DDS is doing.
     """
     import signal
+    import traceback
 
     import rclpy
     from rclpy.exceptions import ParameterException
@@ -138,25 +227,31 @@ def run_node(factory, prog, args=None):
     def stopping():
         return bool(signalled) or not context.ok()
     node = None
+    code = 0
     try:
         try:
             node = factory()
         except (ParamError, ParameterException) as exc:     # start-up parameters only
             print('%s: error: %s' % (prog, one_line(exc)), file=sys.stderr)
-            return 2
-        if not stopping():
-            rclpy.spin(node)
+            code = 2
+        else:
+            if not stopping():
+                rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if not stopping():
-            raise                   # not the shutdown race: a real error, keep the traceback
+        if not stopping():      # not the shutdown race: a real error, keep the traceback
+            traceback.print_exc()
+            code = 1
     finally:
-        if node is not None:
-            try:
+        sys.stderr.flush()
+        exit_guard(TEARDOWN_GRACE_S, code)
+        try:
+            if node is not None:
                 node.destroy_node()
-            except Exception:  # noqa: BLE001 - the context may already be gone
-                if not stopping():
-                    raise
-        rclpy.try_shutdown()
-    return 0
+        except Exception:  # noqa: BLE001 - the context may already be gone
+            if not stopping():
+                raise
+        finally:
+            rclpy.try_shutdown()
+    return code

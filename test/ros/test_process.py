@@ -13,6 +13,7 @@ import subprocess
 import sys
 import sysconfig
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -146,6 +147,11 @@ def test_bridge_process_reads_any_stdin_bytes_and_stops_cleanly(ros_context, exe
 
 TRIES = 6
 SIGNALS = (signal.SIGTERM, signal.SIGINT)
+#: Bound on a signalled node's exit (s): its teardown is bounded by TEARDOWN_GRACE_S (10 s)
+#: after the signal is handled; on a loaded host handling it can take a while too.
+EXIT_BOUND_S = 60.0
+#: What faulthandler writes when the exit guard had to end a hung teardown.
+GUARD_REPORT = 'most recent call first'
 
 
 def test_signals_under_load_exit_cleanly():
@@ -154,8 +160,12 @@ def test_signals_under_load_exit_cleanly():
     TRIES times for each signal, each try in fresh processes. Without run_node's handling
     some tries ended with exit 1 and a traceback: rclpy's shutdown race (an RCLError, "failed
     to initialize wait set" or a publish on the dead context) or a KeyboardInterrupt inside
-    rclpy's internals. A pair per signal runs at the same time: four busy processes."""
+    rclpy's internals. Some did not end at all: Fast DDS's participant teardown spins for
+    good when a peer leaves at that moment (rosutil.exit_guard); the guard ends those within
+    TEARDOWN_GRACE_S, so every exit here is bounded. A pair per signal runs at the same
+    time: four busy processes."""
     failures, tries = [], {sig.name: 0 for sig in SIGNALS}
+    guarded = []
     for i in range(TRIES):
         with contextlib.ExitStack() as stack:
             pairs = []
@@ -179,12 +189,40 @@ def test_signals_under_load_exit_cleanly():
             for sig, sim, bridge in pairs:
                 tries[sig.name] += 1
                 for name, child in (('gib_simulator', sim), ('wiimote_bridge', bridge)):
-                    rc = child.wait(30)
+                    rc = child.wait(EXIT_BOUND_S)     # fails the test if it does not exit
                     if rc != 0 or 'Traceback' in child.err:
                         failures.append((sig.name, i, name, rc,
                                          child.err.strip().splitlines()[-2:]))
+                    if GUARD_REPORT in child.err:
+                        guarded.append((sig.name, i, name))
     assert tries == {sig.name: TRIES for sig in SIGNALS}
     assert not failures, failures
+    if guarded:                 # exited as they must, but through the guard: worth knowing
+        warnings.warn('the exit guard ended a hung DDS teardown: %s' % (guarded,))
+
+
+GUARD_CHILD = """
+import ctypes, sys
+from gib_ros.ros.rosutil import exit_guard
+armed = exit_guard(float(sys.argv[1]), int(sys.argv[2]))
+print('armed' if armed else 'faulthandler only', flush=True)
+ctypes.PyDLL(None).sleep(60)     # blocked in C holding the GIL, like the DDS teardown
+print('not reached', flush=True)
+"""
+
+
+@pytest.mark.parametrize('code', [0, 3])
+def test_exit_guard_ends_a_process_stuck_in_c_holding_the_gil(code):
+    """What the guard does when the teardown hangs: the stacks on stderr, then the exit
+    code it was given, though no Python thread can run."""
+    with Child([sys.executable, '-c', GUARD_CHILD, '0.5', str(code)]) as proc:
+        rc = proc.wait(EXIT_BOUND_S)            # the sleep alone would take 60 s
+    assert 'not reached' not in proc.out
+    assert GUARD_REPORT in proc.err and 'Timeout (0:00:00.500000)!' in proc.err, proc.err
+    if 'armed' in proc.out:
+        assert rc == code
+    else:                                       # no POSIX timer here: faulthandler's exit
+        assert rc == 1
 
 
 def test_demo_runs_end_to_end(tmp_path):
