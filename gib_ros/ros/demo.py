@@ -2,11 +2,14 @@
 
 Pipes the bundled tilt script (config/tilt_script.txt) into the bridge, prints collapse and
 spill events as they arrive, saves the height field before and after as PNGs, and exits by
-itself (about 14 s of script plus discovery and settling) with code 0.
+itself (about 14 s of script plus discovery and settling) with code 0. ``--record OUT.mcap``
+also records the session as gib_record does (every topic of gib_ros.ros.record's
+DEFAULT_TOPICS, gib/markers included), for gib_replay and Foxglove.
 
 The two nodes never outlive the demo: however it ends (done, a timeout, an exception,
-Ctrl-C, SIGTERM) it stops them (SIGINT, then SIGKILL after 10 s), and on Linux they get
-SIGTERM from the kernel if the demo itself is killed outright.
+Ctrl-C, SIGTERM) it stops them (SIGINT, then SIGKILL if they outlive their own bound on
+their teardown), and on Linux they get SIGTERM from the kernel if the demo itself is killed
+outright.
 """
 import argparse
 import contextlib
@@ -72,7 +75,12 @@ def format_event(d, t0):
                d['volume'] * 1e6, d['steps'], d['model']))
 
 
-def _stop(proc, name, timeout=10.0):
+def _stop(proc, name, timeout=None):
+    """SIGINT, then SIGKILL after ``timeout`` s (default: the child's own bound on its
+    teardown, gib_ros.ros.rosutil.TEARDOWN_GRACE_S, plus 5 s); returns the exit code."""
+    if timeout is None:
+        from .rosutil import TEARDOWN_GRACE_S
+        timeout = TEARDOWN_GRACE_S + 5.0
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
     try:
@@ -121,6 +129,8 @@ def main(argv=None):
     ap.add_argument('--settle', type=float, default=2.0,
                     help='seconds to wait after the script (default 2)')
     ap.add_argument('--discovery-timeout', type=float, default=30.0)
+    ap.add_argument('--record', metavar='OUT.mcap', default=None,
+                    help='also record the session to this MCAP file (as gib_record does)')
     args = ap.parse_args(argv)
 
     out = Path(args.out)
@@ -213,6 +223,13 @@ def _watch(args, out, text, n_lines, sim, bridge):
                              lambda m: state.update(pose=True), 10)
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
+    writer = recorder = None
+    if args.record:
+        from .record import DEFAULT_TOPICS, SessionWriter, make_recorder_node
+        writer = SessionWriter(args.record)
+        recorder = make_recorder_node(writer, DEFAULT_TOPICS, context=ctx, namespace=NAMESPACE)
+        executor.add_node(recorder)
+        print('gib_demo: recording the session to %s' % args.record, flush=True)
 
     def spin_for(seconds, until=None):
         end = time.monotonic() + seconds
@@ -264,10 +281,24 @@ def _watch(args, out, text, n_lines, sim, bridge):
         return 0
     finally:
         try:
+            if writer is not None:
+                _close_recording(writer, args.record)
             executor.shutdown()
             node.destroy_node()
+            if recorder is not None:
+                recorder.destroy_node()
         finally:
             rclpy.try_shutdown(context=ctx)
+
+
+def _close_recording(writer, path):
+    from .record import DEFAULT_TOPICS
+    writer.close({'namespace': NAMESPACE, 'topics': ' '.join(DEFAULT_TOPICS),
+                  'made_by': 'gib_demo --record'})
+    counts = ', '.join('%s %d' % (t[len(NAMESPACE) + 1:], n)
+                       for t, n in sorted(writer.counts.items()))
+    print('gib_demo: recorded %s (%d bytes): %s'
+          % (path, os.path.getsize(path), counts or 'nothing'), flush=True)
 
 
 if __name__ == '__main__':

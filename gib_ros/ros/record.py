@@ -270,8 +270,8 @@ def scene_from_grid_info(info, heights):
 
 def load_session(path):
     """What --check needs from a recording: (grid_info dict, [(stamp_ns, heights float32
-    (rows, cols), NaN outside)] sorted by stamp, [(log_time_ns, unit gravity tuple)] of the
-    usable container/pose messages). SessionError when it cannot be used."""
+    (rows, cols), NaN outside)] sorted by stamp, one per stamp, [(log_time_ns, unit gravity
+    tuple)] of the usable container/pose messages). SessionError when it cannot be used."""
     from gib_ros.core import gravity_from_quaternion
     msgs = read_session(path, ('gib/grid_info', 'gib/height_field', 'container/pose'))
     if not msgs['gib/grid_info']:
@@ -283,6 +283,8 @@ def load_session(path):
     info = infos[0]
     fields = sorted(((_stamp_ns(m.header), _image_heights(m))
                      for _, _, m in msgs['gib/height_field']), key=lambda f: f[0])
+    # a stamp seen before is the same state again (a keep-alive while paused)
+    fields = [f for i, f in enumerate(fields) if i == 0 or f[0] != fields[i - 1][0]]
     if len(fields) < 2:
         raise SessionError('%s: fewer than 2 gib/height_field messages' % path)
     shape = (info['height'], info['width'])
@@ -395,6 +397,14 @@ def check_session(path, *, l1_tolerance=CHECK_L1, dh_tolerance=CHECK_MAX_DH, dt_
     halves the summed L1 and saves more than ATTRIBUTION_MARGIN (``steps_ambiguous``
     counts the tilt changes, ``steps_attributed_late`` the late ones).
 
+    The step count between two fields comes from their stamps, so the replay assumes the
+    node stepped on its timer throughout: not paused (a pause is a gap of idle steps to
+    it; a field repeated with its stamp, the keep-alive while paused, is read once) and
+    not starved. When the node's executor falls behind by more than a period, rcl skips
+    the missed timer calls, and a late step cannot be told from a skipped one;
+    ``gaps_off_period`` counts the gaps more than a quarter period off a whole number of
+    periods, the sign of such a recording.
+
     Each replayed field is compared with the recorded one: L1 = sum |dh| * cell area /
     the volume at the start (the error metric of gib_ros.core.metrics.shape_error) and
     max |dh| (m). ``ok`` when the largest L1 is within ``l1_tolerance`` and the largest
@@ -425,8 +435,11 @@ def check_session(path, *, l1_tolerance=CHECK_L1, dh_tolerance=CHECK_MAX_DH, dt_
     quiet = np.nonzero(gaps > 1.5 * period_ns)[0]
     start = int(quiet[0]) if len(quiet) else 0
     plan = {}                          # k: (steps, gravity if on time, gravity if late)
+    off_period = 0
     for k in range(start + 1, len(fields)):
-        n = max(1, int(round((stamps[k] - stamps[k - 1]) / period_ns)))
+        ratio = (stamps[k] - stamps[k - 1]) / period_ns
+        off_period += abs(ratio - round(ratio)) > 0.25
+        n = max(1, int(round(ratio)))
         plan[k] = (n, gravity_at(stamps[k]), gravity_at(stamps[k - 1]))
     node_dt = 1.0 / rate_hz            # the node's dt, to the bit
 
@@ -466,6 +479,7 @@ def check_session(path, *, l1_tolerance=CHECK_L1, dh_tolerance=CHECK_MAX_DH, dt_
         'fields_recorded': len(fields), 'fields_compared': len(l1s),
         'poses': len(poses), 'steps_replayed': int(sum(p[0] for p in plan.values())),
         'steps_ambiguous': len(ambiguous), 'steps_attributed_late': len(late),
+        'gaps_off_period': int(off_period),
         'start_field': start, 'start_time_s': float(stamps[start] - stamps[0]) * 1e-9,
         'duration_s': float(stamps[-1] - stamps[start]) * 1e-9,
         'rate_hz': rate_hz, 'rate_source': rate_source, 'dt_mode': dt_mode,
@@ -559,6 +573,7 @@ def _split_args(prog, argv):
 
 
 def record_main(argv=None):
+    from .rosutil import TEARDOWN_GRACE_S, exit_guard
     ap = argparse.ArgumentParser(prog='gib_record', description='Record a gib_ros session '
                                  'to an MCAP file (ROS 2 profile; names are relative, '
                                  'use --ros-args -r __ns:=/x to move them).')
@@ -581,6 +596,7 @@ def record_main(argv=None):
         return 2
     writer = None
     node = None
+    code = 0
     try:
         writer = SessionWriter(args.out)
         node = make_recorder_node(writer, tuple(args.topic or DEFAULT_TOPICS))
@@ -595,7 +611,7 @@ def record_main(argv=None):
         pass
     except OSError as exc:
         print('gib_record: error: %s' % exc, file=sys.stderr)
-        return 2
+        code = 2
     finally:
         if writer is not None:
             ns = node.get_namespace() if node is not None else '/'
@@ -604,10 +620,11 @@ def record_main(argv=None):
                 args.out, os.path.getsize(args.out),
                 ', '.join('%s %d' % kv for kv in sorted(writer.counts.items())) or 'nothing'),
                 file=sys.stderr)
+        exit_guard(TEARDOWN_GRACE_S, code)           # the file is closed: bound the rest
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 def replay_messages(path, topics=REPLAY_TOPICS):
@@ -668,6 +685,7 @@ def replay_main(argv=None):
 
 
 def _publish(full, messages, args):
+    from .rosutil import TEARDOWN_GRACE_S, exit_guard
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -709,6 +727,7 @@ def _publish(full, messages, args):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        exit_guard(TEARDOWN_GRACE_S, 0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

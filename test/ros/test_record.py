@@ -99,11 +99,13 @@ def _time(t):
     return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))
 
 
-def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn', rate_in_info=True):
+def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn', rate_in_info=True,
+                           repeats=False):
     """A recording as the node would make it: a settled heap, poses at 30 Hz received 5 ms
     after a step, steps every P. The step i runs under the latest pose received before step
     i - delay_steps (delay 1: the executor ran the timer before a waiting pose).
-    ``rate_in_info`` False: gib/grid_info without rate_hz, as older nodes sent it."""
+    ``rate_in_info`` False: gib/grid_info without rate_hz, as older nodes sent it;
+    ``repeats``: every field sent twice with its stamp, as the keep-alive while paused."""
     sim = Simulator({})
     sim.set_heights(record.settled_float32_heights(sim.scene, P))
     poses = []
@@ -137,6 +139,8 @@ def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn', rate_in
                 last = t
                 img = convert.heights_to_image(convert.height_field_array(sim), _time(t))
                 w.write(ns + '/gib/height_field', serialize_message(img), t * 1e9 + 2e5)
+                if repeats:
+                    w.write(ns + '/gib/height_field', serialize_message(img), t * 1e9 + 3e5)
         w.close({'namespace': ns})
     return n_changes
 
@@ -151,6 +155,8 @@ def synthetic(tmp_path_factory):
     out['changes'] = changes
     out['no_rate'] = d / 'no_rate.mcap'
     make_synthetic_session(out['no_rate'], 0, rate_in_info=False)
+    out['repeats'] = d / 'repeats.mcap'
+    make_synthetic_session(out['repeats'], 0, repeats=True)
     return out
 
 
@@ -162,6 +168,16 @@ def test_check_replays_a_synthetic_session_exactly(synthetic):
     assert r['steps_attributed_late'] == 0
     assert r['rate_hz'] == 60.0 and r['rate_source'] == 'grid_info'
     assert r['start_field'] == 0 and r['spilled_replayed_m3'] >= 0.0
+
+
+def test_check_reads_a_repeated_stamp_once(synthetic):
+    """A field sent again with its stamp (the keep-alive while paused) is the same state,
+    not another step."""
+    once, twice = record.check_session(synthetic[0]), record.check_session(synthetic['repeats'])
+    assert twice['ok'] and twice['l1_max'] < 1e-6, twice
+    for k in ('fields_recorded', 'steps_replayed', 'steps_ambiguous', 'gaps_off_period'):
+        assert twice[k] == once[k], k
+    assert once['gaps_off_period'] == 0
 
 
 def test_check_takes_the_rate_from_the_stamps_without_grid_info_rate(synthetic):
