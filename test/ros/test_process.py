@@ -225,14 +225,31 @@ def test_exit_guard_ends_a_process_stuck_in_c_holding_the_gil(code):
         assert rc == 1
 
 
-def test_demo_runs_end_to_end(tmp_path):
+def test_demo_runs_end_to_end_and_records_its_session(tmp_path):
+    session = tmp_path / 'demo.mcap'
     with Child([script('gib_demo'), '--out', str(tmp_path), '--line-period', '0.03',
-                '--settle', '1'], group=True) as demo:
+                '--settle', '1', '--record', str(session)], group=True) as demo:
         assert demo.wait(120) == 0, demo.out + demo.err
         assert (tmp_path / 'before.png').stat().st_size > 1000
         assert (tmp_path / 'after.png').stat().st_size > 1000
         assert 'before:' in demo.out and 'after:' in demo.out
         assert 'Traceback' not in demo.err
+    assert 'gib_demo: recorded %s' % session in demo.out
+    from mcap.reader import make_reader
+    from gib_ros.ros import record
+    with open(session, 'rb') as f:
+        reader = make_reader(f)
+        s = reader.get_summary()
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    counts = {s.channels[c].topic: n for c, n in s.statistics.channel_message_counts.items()}
+    ns = meta[record.METADATA_NAME]['namespace']
+    assert meta[record.METADATA_NAME]['made_by'] == 'gib_demo --record'
+    for topic in ('gib/height_field', 'gib/grid_info', 'gib/markers', 'container/pose'):
+        assert counts.get(ns + '/' + topic, 0) >= 1, (topic, counts)
+    assert counts[ns + '/gib/height_field'] > 10 and counts[ns + '/container/pose'] > 10
+    # a file --check can use: the rate comes from gib/grid_info
+    info, fields, poses = record.load_session(session)
+    assert info['rate_hz'] == 60.0 and len(fields) > 10 and len(poses) > 10
 
 
 def _node_pids(demo):
