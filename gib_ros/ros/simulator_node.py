@@ -297,7 +297,7 @@ class GibSimulatorNode(Node):
             if g != self._gravity:
                 self._gravity = g
                 self._pose_changed = True
-        if self._values['step_on_pose']:
+        if self._values['step_on_pose'] and not self._paused:
             self.step_once()
 
     def _on_reset(self, request, response):

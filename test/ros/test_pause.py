@@ -233,3 +233,36 @@ def test_step_is_refused_while_running_and_pause_says_the_state(
 def test_start_paused_is_read_only(paused_node):
     r = paused_node.set_parameters([Parameter('start_paused', value=False)])[0]
     assert not r.successful and paused_node.paused
+
+
+def test_reset_while_paused_publishes_the_initial_heights_and_steps_nothing(
+        ros_context, executor, spin_until, paused_node, spikes_file):
+    node = paused_node
+    client = Client(ros_context, executor, spin_until, '/paused')
+    for _ in range(3):
+        assert client.step().success
+    assert spin_until(executor, lambda: client.fields)
+    last = max(stamp_ns(f) for f in client.fields)
+    reset = client.node.create_client(Trigger, 'gib/reset')
+    assert call(executor, spin_until, reset, Trigger.Request()).success
+    field = client.new_field_after(last)               # a new state: a new stamp
+    assert np.array_equal(np.nan_to_num(convert.image_to_heights(field)),
+                          np.load(spikes_file).astype(np.float32))
+    assert node.steps == 3 and node.paused
+
+
+def test_step_on_pose_does_not_step_while_paused(ros_context, executor, spin_until):
+    node = make_simulator_node({'start_paused': True, 'step_on_pose': True},
+                               context=ros_context, namespace='/paused_sop')
+    executor.add_node(node)
+    client = Client(ros_context, executor, spin_until, '/paused_sop')
+    q = quaternion_from_tilt(0.0, 10.0)
+    assert spin_until(executor, lambda: (client.pose_pub.publish(convert.pose_stamped(q))
+                                         or True) and node.gravity[0] > 0.1)
+    for _ in range(5):
+        client.pose_pub.publish(convert.pose_stamped(q))
+    spin_until(executor, lambda: False, timeout=0.5)
+    assert node.steps == 0
+    assert client.pause(False).success
+    client.pose_pub.publish(convert.pose_stamped(q))
+    assert spin_until(executor, lambda: node.steps > 0)
