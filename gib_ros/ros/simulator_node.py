@@ -105,7 +105,7 @@ class GibSimulatorNode(Node):
         self._gravity = LEVEL_GRAVITY
         self._pose_changed = True      # publish the first step
         self._last_field_ns = None     # when the height field was last published (node clock)
-        self._field_stamp = None       # rclpy Time of the step the published field shows
+        self._field_stamp = self.get_clock().now()   # of the state gib/height_field shows
         self._markers_due = True       # the field changed since gib/markers was published
         self._event_id = 0
         self._paused = bool(self._values['start_paused'])
@@ -210,7 +210,7 @@ class GibSimulatorNode(Node):
         with self._lock:
             now = self.get_clock().now()
             if self._keepalive_due(now):
-                self._publish_field(now, self._field_stamp or now)
+                self._publish_field(now, self._field_stamp)
 
     def _publish_event(self, d):
         self._event_id += 1
@@ -236,10 +236,10 @@ class GibSimulatorNode(Node):
         sends)."""
         with self._lock:
             c = self._sim.container
-            stamp = (self._field_stamp or self.get_clock().now()).to_msg()
             return markers.marker_array(convert.height_field_array(self._sim), c.origin,
                                         c.resolution, c.vertices, c.wall_height, mask=c.mask,
-                                        frame_id=self._values['frame_id'], stamp=stamp)
+                                        frame_id=self._values['frame_id'],
+                                        stamp=self._field_stamp.to_msg())
 
     def publish_markers_if_due(self):
         """gib/markers, if the field changed since it was last published (the marker
