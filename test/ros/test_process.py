@@ -7,14 +7,13 @@ it is killed (its whole process group, for the demo) whatever happens to the tes
 import contextlib
 import json
 import os
-import re
 import shutil
 import signal
 import subprocess
 import sys
 import sysconfig
-import threading
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -30,122 +29,15 @@ from std_msgs.msg import String  # noqa: E402
 from gib_ros.core import gravity_from_quaternion, tilt_from_gravity  # noqa: E402
 from gib_ros.ros import convert  # noqa: E402
 
+from children import Child, gone, script  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'params.yaml'
-BIN = Path(sys.executable).parent
 GRID_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE)
-
-
-def script(name):
-    path = BIN / name
-    if not path.exists():
-        found = shutil.which(name)
-        if found is None:
-            pytest.fail('console script %s not installed (pip install -e .)' % name)
-        path = Path(found)
-    return str(path)
-
-
-class Child:
-    """A child process whose stdout and stderr are read by threads as they come (a full pipe
-    never blocks it) and which is killed on the way out of the ``with`` block, with its
-    process group if ``group`` (the demo and its two nodes)."""
-
-    def __init__(self, argv, stdin=False, env=None, group=False):
-        self.group = group
-        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-                                     start_new_session=group)
-        self._out, self._err = [], []
-        self._threads = [threading.Thread(target=self._drain, args=(f, buf), daemon=True)
-                         for f, buf in ((self.proc.stdout, self._out),
-                                        (self.proc.stderr, self._err))]
-        for t in self._threads:
-            t.start()
-
-    @staticmethod
-    def _drain(f, buf):
-        for line in iter(f.readline, b''):
-            buf.append(line)
-
-    @property
-    def out(self):
-        return b''.join(self._out).decode('utf-8', 'replace')
-
-    @property
-    def err(self):
-        return b''.join(self._err).decode('utf-8', 'replace')
-
-    def write(self, data):
-        self.proc.stdin.write(data)
-        self.proc.stdin.flush()
-
-    def close_stdin(self):
-        self.proc.stdin.close()
-
-    def wait_for(self, pattern, timeout=30.0):
-        """Wait until ``pattern`` (a regex) shows in stdout or stderr, or the child exits."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            m = re.search(pattern, self.out + self.err)
-            if m or self.proc.poll() is not None:
-                return m
-            time.sleep(0.02)
-        return None
-
-    def wait(self, timeout=30.0):
-        """The exit code; on timeout the child is killed and the test fails."""
-        try:
-            rc = self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            pytest.fail('%s did not exit within %g s; killed\nstdout:\n%s\nstderr:\n%s'
-                        % (self.proc.args[0], timeout, self.out, self.err))
-        for t in self._threads:
-            t.join(timeout=5)
-        return rc
-
-    def stop(self, sig=signal.SIGINT, timeout=30.0):
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        return self.wait(timeout)
-
-    def kill(self):
-        if self.proc.poll() is None:
-            if self.group:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            else:
-                self.proc.kill()
-        self.proc.wait()
-        if self.group:                  # the demo's nodes, if the demo left any behind
-            try:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.kill()
-        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
-            if f is not None:
-                try:
-                    f.close()
-                except OSError:
-                    pass
-
-
-def gone(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    return False
 
 
 def test_simulator_process_publishes_and_stops_cleanly_on_sigint(ros_context, executor,
@@ -255,6 +147,11 @@ def test_bridge_process_reads_any_stdin_bytes_and_stops_cleanly(ros_context, exe
 
 TRIES = 6
 SIGNALS = (signal.SIGTERM, signal.SIGINT)
+#: Bound on a signalled node's exit (s): its teardown is bounded by TEARDOWN_GRACE_S (10 s)
+#: after the signal is handled; on a loaded host handling it can take a while too.
+EXIT_BOUND_S = 60.0
+#: What faulthandler writes when the exit guard had to end a hung teardown.
+GUARD_REPORT = 'most recent call first'
 
 
 def test_signals_under_load_exit_cleanly():
@@ -263,8 +160,12 @@ def test_signals_under_load_exit_cleanly():
     TRIES times for each signal, each try in fresh processes. Without run_node's handling
     some tries ended with exit 1 and a traceback: rclpy's shutdown race (an RCLError, "failed
     to initialize wait set" or a publish on the dead context) or a KeyboardInterrupt inside
-    rclpy's internals. A pair per signal runs at the same time: four busy processes."""
+    rclpy's internals. Some did not end at all: Fast DDS's participant teardown spins for
+    good when a peer leaves at that moment (rosutil.exit_guard); the guard ends those within
+    TEARDOWN_GRACE_S, so every exit here is bounded. A pair per signal runs at the same
+    time: four busy processes."""
     failures, tries = [], {sig.name: 0 for sig in SIGNALS}
+    guarded = []
     for i in range(TRIES):
         with contextlib.ExitStack() as stack:
             pairs = []
@@ -288,22 +189,67 @@ def test_signals_under_load_exit_cleanly():
             for sig, sim, bridge in pairs:
                 tries[sig.name] += 1
                 for name, child in (('gib_simulator', sim), ('wiimote_bridge', bridge)):
-                    rc = child.wait(30)
+                    rc = child.wait(EXIT_BOUND_S)     # fails the test if it does not exit
                     if rc != 0 or 'Traceback' in child.err:
                         failures.append((sig.name, i, name, rc,
                                          child.err.strip().splitlines()[-2:]))
+                    if GUARD_REPORT in child.err:
+                        guarded.append((sig.name, i, name))
     assert tries == {sig.name: TRIES for sig in SIGNALS}
     assert not failures, failures
+    if guarded:                 # exited as they must, but through the guard: worth knowing
+        warnings.warn('the exit guard ended a hung DDS teardown: %s' % (guarded,))
 
 
-def test_demo_runs_end_to_end(tmp_path):
+GUARD_CHILD = """
+import ctypes, sys
+from gib_ros.ros.rosutil import exit_guard
+armed = exit_guard(float(sys.argv[1]), int(sys.argv[2]))
+print('armed' if armed else 'faulthandler only', flush=True)
+ctypes.PyDLL(None).sleep(60)     # blocked in C holding the GIL, like the DDS teardown
+print('not reached', flush=True)
+"""
+
+
+@pytest.mark.parametrize('code', [0, 3])
+def test_exit_guard_ends_a_process_stuck_in_c_holding_the_gil(code):
+    """What the guard does when the teardown hangs: the stacks on stderr, then the exit
+    code it was given, though no Python thread can run."""
+    with Child([sys.executable, '-c', GUARD_CHILD, '0.5', str(code)]) as proc:
+        rc = proc.wait(EXIT_BOUND_S)            # the sleep alone would take 60 s
+    assert 'not reached' not in proc.out
+    assert GUARD_REPORT in proc.err and 'Timeout (0:00:00.500000)!' in proc.err, proc.err
+    if 'armed' in proc.out:
+        assert rc == code
+    else:                                       # no POSIX timer here: faulthandler's exit
+        assert rc == 1
+
+
+def test_demo_runs_end_to_end_and_records_its_session(tmp_path):
+    session = tmp_path / 'demo.mcap'
     with Child([script('gib_demo'), '--out', str(tmp_path), '--line-period', '0.03',
-                '--settle', '1'], group=True) as demo:
+                '--settle', '1', '--record', str(session)], group=True) as demo:
         assert demo.wait(120) == 0, demo.out + demo.err
         assert (tmp_path / 'before.png').stat().st_size > 1000
         assert (tmp_path / 'after.png').stat().st_size > 1000
         assert 'before:' in demo.out and 'after:' in demo.out
         assert 'Traceback' not in demo.err
+    assert 'gib_demo: recorded %s' % session in demo.out
+    from mcap.reader import make_reader
+    from gib_ros.ros import record
+    with open(session, 'rb') as f:
+        reader = make_reader(f)
+        s = reader.get_summary()
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    counts = {s.channels[c].topic: n for c, n in s.statistics.channel_message_counts.items()}
+    ns = meta[record.METADATA_NAME]['namespace']
+    assert meta[record.METADATA_NAME]['made_by'] == 'gib_demo --record'
+    for topic in ('gib/height_field', 'gib/grid_info', 'gib/markers', 'container/pose'):
+        assert counts.get(ns + '/' + topic, 0) >= 1, (topic, counts)
+    assert counts[ns + '/gib/height_field'] > 10 and counts[ns + '/container/pose'] > 10
+    # a file --check can use: the rate comes from gib/grid_info
+    info, fields, poses = record.load_session(session)
+    assert info['rate_hz'] == 60.0 and len(fields) > 10 and len(poses) > 10
 
 
 def _node_pids(demo):
