@@ -24,6 +24,7 @@
   <!-- gib_record / gib_replay also need the pip packages mcap and mcap-ros2-support
        (setup.py's ros extra); they have no rosdep key we could rely on. -->
 
+  <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

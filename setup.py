@@ -34,6 +34,7 @@ setup(
             'matplotlib',
         ],
         'test': [
+            'flake8',
             'pytest',
             'pytest-timeout',
             'hypothesis',
