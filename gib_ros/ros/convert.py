@@ -104,25 +104,13 @@ def _plain(v):
 
 
 def collapse_event_dict(event, event_id, stamp_s):
-    """gib/collapse_events payload for a core CollapseEvent."""
+    """gib/collapse_events payload for a core event (CollapseEvent or SpillEvent: the core
+    owns each kind's fields; this adds the node's id and stamp)."""
     d = {k: _plain(v) for k, v in event.to_dict().items()}
     d.setdefault('kind', 'collapse')
     d['id'] = int(event_id)
     d['stamp'] = float(stamp_s)
     return d
-
-
-def spill_event_dict(volume, total_spilled, model, event_id, stamp_s):
-    """gib/collapse_events payload for a step that spilled material over the wall.
-
-    The core reports only the volume, so x, y, apex_height, radius and ratio are null and
-    steps is 1 (the one simulation step it covers); total_spilled is the m^3 spilled since
-    the last reset.
-    """
-    return {'kind': 'spill', 'id': int(event_id), 'stamp': float(stamp_s),
-            'x': None, 'y': None, 'apex_height': None, 'radius': None, 'ratio': None,
-            'volume': float(volume), 'steps': 1, 'model': model,
-            'total_spilled': float(total_spilled)}
 
 
 def _finite_or_none(v):

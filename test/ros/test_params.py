@@ -185,9 +185,12 @@ def test_event_dicts_are_strict_json():
                     'model': 'ts'}
     d = json.loads(convert.to_json(convert.collapse_event_dict(Ev(), 7, 12.5)))
     assert d['id'] == 7 and d['stamp'] == 12.5 and d['ratio'] is None and d['x'] == 0.1
-    s = json.loads(convert.to_json(convert.spill_event_dict(2e-6, 5e-6, 'local', 8, 13.0)))
+    from gib_ros.core import SpillEvent
+    s = json.loads(convert.to_json(convert.collapse_event_dict(
+        SpillEvent(volume=2e-6, total_spilled=5e-6, model='local'), 8, 13.0)))
     assert s['kind'] == 'spill' and s['volume'] == 2e-6 and s['x'] is None
-    assert s['total_spilled'] == 5e-6 and s['model'] == 'local'
+    assert s['total_spilled'] == 5e-6 and s['model'] == 'local' and s['steps'] == 1
+    assert s['id'] == 8 and s['stamp'] == 13.0
 
 
 def _image(h, bigendian, pad):
