@@ -23,7 +23,7 @@ from pathlib import Path
 
 from gib_ros.core.config_files import config_path
 
-from .tilt import parse_tilt_line
+from .tilt import count_tilt_lines
 
 NAMESPACE = '/gib_demo'
 
@@ -138,12 +138,7 @@ def main(argv=None):
     script = Path(args.script) if args.script else config_path('tilt_script.txt')
     params = config_path('params.yaml')
     text = script.read_text()
-    n_lines = 0
-    for line in text.splitlines():
-        try:
-            n_lines += parse_tilt_line(line) is not None
-        except ValueError:
-            pass
+    n_lines = count_tilt_lines(text)
     env = dict(os.environ, **dds_env())
     os.environ.update(dds_env(int(env['ROS_DOMAIN_ID'])))   # for this process' rclpy too
     ros_args = ['--ros-args', '--params-file', str(params), '-r', '__ns:=' + NAMESPACE]

@@ -754,7 +754,7 @@ def make_test_session(path, *, line_period=0.2, settle=2.0, sim_args=(),
     from gib_ros.core.config_files import config_path
 
     from .demo import _stop, dds_env
-    from .tilt import parse_tilt_line
+    from .tilt import count_tilt_lines
 
     import tempfile
 
@@ -770,12 +770,7 @@ def make_test_session(path, *, line_period=0.2, settle=2.0, sim_args=(),
                 '-r', '__ns:=' + ns]
     sim_args = ['-p', 'initial_heights:=%s' % heap] + list(sim_args)
     text = config_path('tilt_script.txt').read_text()
-    n_lines = 0
-    for line in text.splitlines():
-        try:
-            n_lines += parse_tilt_line(line) is not None
-        except ValueError:
-            pass
+    n_lines = count_tilt_lines(text)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[])
     writer = SessionWriter(path)

@@ -84,6 +84,18 @@ def parse_tilt_line(line):
                      % len(nums))
 
 
+def count_tilt_lines(text):
+    """How many lines of ``text`` are tilts (:func:`parse_tilt_line` gives a TiltLine; blank,
+    comment and bad lines do not count)."""
+    n = 0
+    for line in text.splitlines():
+        try:
+            n += parse_tilt_line(line) is not None
+        except ValueError:
+            pass
+    return n
+
+
 def _short(text, n=60):
     return text if len(text) <= n else text[:n] + '...'
 
