@@ -14,8 +14,9 @@ Two markers, with stable namespaces and ids so that RViz replaces them in place:
   right corner); a square with only three vertices (at the container's edge, at the rim) is
   the one triangle of those three; a triangle is drawn only if one of its corners holds
   material. Counter-clockwise seen from +z (normals up). Per-vertex colours by height on a
-  fixed scale, 0 to the wall height (:func:`height_colors`), so a colour means the same
-  height in every frame. An empty field sends this marker with action DELETE.
+  fixed scale, 0 to the wall height, in COLOR_LEVELS steps (:func:`height_colors`), so a
+  colour means the same height in every frame. An empty field sends this marker with
+  action DELETE.
 * ``gib/rim`` id 0, LINE_STRIP: the container's rim, the polygon at the wall height, closed
   (the first vertex repeated at the end).
 
@@ -37,6 +38,9 @@ RIM_COLOR = (0.25, 0.25, 0.28, 1.0)
 HEIGHT_RAMP = ((0.0, 0.42, 0.25, 0.10),
                (0.5, 0.86, 0.62, 0.28),
                (1.0, 1.00, 0.97, 0.86))
+#: The ramp is sampled at this many heights, 0 to the wall height (a display's 8 bits a
+#: channel show no more), so a surface has at most this many distinct colours.
+COLOR_LEVELS = 256
 
 # Corners of the grid square whose lower-left cell is (r, c), as (drow, dcol):
 # a = (0, 0), b = (0, 1), c = (1, 1), d = (1, 0); x grows with the column, y with the row.
@@ -121,11 +125,18 @@ def surface_mesh(heights, origin, resolution, mask=None):
                             float(origin[1]) + r * float(resolution), h[r, c]])
 
 
+def color_levels(z, wall_height):
+    """Index 0 .. COLOR_LEVELS - 1 of the ramp sample of heights ``z`` (m): the height as a
+    fraction of ``wall_height``, clamped to [0, 1], to the nearest level."""
+    t = np.clip(np.asarray(z, dtype=float) / float(wall_height), 0.0, 1.0)
+    return np.rint(t * (COLOR_LEVELS - 1)).astype(int)
+
+
 def height_colors(z, wall_height):
     """RGBA (N, 4) in [0, 1] for heights ``z`` (m) on the fixed ramp HEIGHT_RAMP, 0 to
-    ``wall_height``; alpha 1."""
+    ``wall_height``, sampled at the nearest of COLOR_LEVELS heights; alpha 1."""
     stops = np.array(HEIGHT_RAMP, dtype=float)
-    t = np.clip(np.asarray(z, dtype=float) / float(wall_height), 0.0, 1.0)
+    t = color_levels(z, wall_height) / float(COLOR_LEVELS - 1)
     rgb = [np.interp(t, stops[:, 0], stops[:, k]) for k in (1, 2, 3)]
     return np.column_stack(rgb + [np.ones_like(t)])
 
@@ -141,7 +152,13 @@ def _header(marker, frame_id, stamp):
 def surface_marker(heights, origin, resolution, wall_height, *, mask=None,
                    frame_id='container', stamp=None):
     """visualization_msgs/Marker ``gib/surface`` (TRIANGLE_LIST, or DELETE when nothing in
-    the field holds material). ``stamp``: a builtin_interfaces/Time or None."""
+    the field holds material). ``stamp``: a builtin_interfaces/Time or None.
+
+    The points are those of :func:`surface_mesh`, the colours those of
+    :func:`height_colors`. Python message objects are what costs (about 1.5 us each), so a
+    grid vertex shared by several triangles is one Point object listed in each of them, and
+    a colour one ColorRGBA object per level used: about 6 times fewer objects than points.
+    """
     from geometry_msgs.msg import Point
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker
@@ -149,16 +166,27 @@ def surface_marker(heights, origin, resolution, wall_height, *, mask=None,
     _header(m, frame_id, stamp)
     m.ns, m.id = NS_SURFACE, MARKER_ID
     m.type = Marker.TRIANGLE_LIST
-    pts = surface_mesh(heights, origin, resolution, mask)
-    if len(pts) == 0:
+    h, _, _ = _cells(heights, mask)
+    corners = surface_triangles(heights, mask).reshape(-1, 2)
+    if len(corners) == 0:
         m.action = Marker.DELETE
         return m
     m.action = Marker.ADD
     m.scale.x, m.scale.y, m.scale.z = 1.0, 1.0, 1.0
     m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 1.0, 1.0, 1.0
-    m.points = [Point(x=x, y=y, z=z) for x, y, z in pts.tolist()]
-    m.colors = [ColorRGBA(r=r, g=g, b=b, a=a)
-                for r, g, b, a in height_colors(pts[:, 2], wall_height).tolist()]
+    cells, where = np.unique(corners[:, 0] * h.shape[1] + corners[:, 1], return_inverse=True)
+    rows, cols = np.divmod(cells, h.shape[1])
+    z = h[rows, cols]
+    points = [Point(x=x, y=y, z=zz) for x, y, zz in zip(
+        (float(origin[0]) + cols * float(resolution)).tolist(),
+        (float(origin[1]) + rows * float(resolution)).tolist(), z.tolist())]
+    levels, level_of = np.unique(color_levels(z, wall_height), return_inverse=True)
+    palette = [ColorRGBA(r=r, g=g, b=b, a=a) for r, g, b, a in height_colors(
+        levels / float(COLOR_LEVELS - 1) * float(wall_height), wall_height).tolist()]
+    colors = [palette[k] for k in level_of.reshape(-1).tolist()]
+    where = where.reshape(-1).tolist()
+    m.points = [points[i] for i in where]
+    m.colors = [colors[i] for i in where]
     return m
 
 

@@ -281,3 +281,33 @@ def test_node_markers_follow_the_field_and_the_rim_follows_the_polygon(ros_conte
     probe.create_subscription(MarkerArray, 'gib/markers', late.append, latched)
     assert spin_until(executor, lambda: late)
     assert _stamp_ns(late[-1].markers[0].header) == _stamp_ns(arrays[-1].markers[0].header)
+
+
+def test_surface_marker_is_surface_mesh_with_shared_objects():
+    """The marker's points are surface_mesh's, in order, and its colours height_colors' of
+    them, though a grid vertex is one Point object and a colour level one ColorRGBA."""
+    sim = Simulator({'initial': {'preset': 'pile', 'volume': 4e-4}})
+    c = sim.container
+    h = convert.height_field_array(sim)
+    m = markers.surface_marker(h, c.origin, c.resolution, c.wall_height, mask=c.mask)
+    pts = np.array([(p.x, p.y, p.z) for p in m.points])
+    assert np.array_equal(pts, markers.surface_mesh(h, c.origin, c.resolution, c.mask))
+    col = np.array([(k.r, k.g, k.b, k.a) for k in m.colors])
+    assert np.array_equal(col, markers.height_colors(pts[:, 2], c.wall_height))
+    assert len({id(p) for p in m.points}) < len(m.points) / 3
+    assert len({id(k) for k in m.colors}) <= markers.COLOR_LEVELS
+    back = deserialize_message(serialize_message(MarkerArray(markers=[m])), MarkerArray)
+    assert [(p.x, p.y, p.z) for p in back.markers[0].points] == [tuple(p) for p in pts]
+
+
+def test_colours_are_the_ramp_at_the_nearest_level():
+    wall = 0.05
+    z = np.linspace(-0.01, 0.06, 1001)
+    got = markers.height_colors(z, wall)
+    stops = np.array(markers.HEIGHT_RAMP)
+    t = np.clip(z / wall, 0.0, 1.0)
+    exact = np.column_stack([np.interp(t, stops[:, 0], stops[:, k]) for k in (1, 2, 3)])
+    slope = np.max(np.abs(np.diff(stops[:, 1:], axis=0)) / np.diff(stops[:, :1], axis=0))
+    assert np.max(np.abs(got[:, :3] - exact)) <= slope * 0.5 / (markers.COLOR_LEVELS - 1) + 1e-12
+    assert len({tuple(r) for r in got}) <= markers.COLOR_LEVELS
+    assert np.all(got[:, 3] == 1.0)
