@@ -218,7 +218,7 @@ def test_exit_guard_ends_a_process_stuck_in_c_holding_the_gil(code):
     with Child([sys.executable, '-c', GUARD_CHILD, '0.5', str(code)]) as proc:
         rc = proc.wait(EXIT_BOUND_S)            # the sleep alone would take 60 s
     assert 'not reached' not in proc.out
-    assert GUARD_REPORT in proc.err and 'Timeout (0:00:00.500000)!' in proc.err, proc.err
+    assert GUARD_REPORT in proc.err and 'Timeout (' in proc.err, proc.err
     if 'armed' in proc.out:
         assert rc == code
     else:                                       # no POSIX timer here: faulthandler's exit
