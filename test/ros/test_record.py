@@ -3,10 +3,8 @@ core replay check (on the shipped demo session and on synthetic sessions whose t
 known), and the console scripts against live processes."""
 import json
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -24,21 +22,11 @@ from std_msgs.msg import String  # noqa: E402
 
 from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt  # noqa: E402
 from gib_ros.ros import convert, record  # noqa: E402
+from children import script  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SESSION = REPO / record.TEST_SESSION
 PARAMS = REPO / 'config' / 'params.yaml'
-BIN = Path(sys.executable).parent
-
-
-def script(name):
-    path = BIN / name
-    if not path.exists():
-        found = shutil.which(name)
-        if found is None:
-            pytest.fail('console script %s not installed (pip install -e .)' % name)
-        path = Path(found)
-    return str(path)
 
 
 def summary(path):
