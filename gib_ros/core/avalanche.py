@@ -86,7 +86,10 @@ pair is seen when the block lifts). Any pair over threshold therefore has both c
 Work per substep is proportional to the awake cells; a settled field costs nothing. Whoever
 writes heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
 :meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity`
-wakes all).
+wakes all). In a frame, a change of gravity wakes only the cells that hold material and
+have a pair over the new threshold, and their neighbours (:meth:`Avalanche.set_orientation`,
+one compiled pass): a tilt costs in proportion to what it sets moving, and faces that keep a
+margin sleep on.
 """
 from __future__ import annotations
 
@@ -137,6 +140,7 @@ def _positive(name: str, value) -> float:
     return v
 
 
+@njit
 def _exact_threshold(uz: float, sin_t: float, d: float, db: float) -> float:
     """Largest dphi >= 0 with uz dphi <= sin_t sqrt(d^2 + (dphi - db)^2) holding on all of
     [0, dphi] (inf if it holds for every dphi >= 0). Quadratic A p^2 + B p + C = 0 with
@@ -151,9 +155,26 @@ def _exact_threshold(uz: float, sin_t: float, d: float, db: float) -> float:
     if disc < 0.0:                 # only when a < 0: the face is stable at every dphi
         return math.inf
     q = -0.5 * (b + math.copysign(math.sqrt(disc), b))    # stable roots q / a and c / q
-    roots = [r for r in (q / a if q != 0.0 else math.nan, c / q if q != 0.0 else math.nan)
-             if r > 0.0]
-    return min(roots) if roots else math.inf
+    best = math.inf
+    if q != 0.0:
+        for r in (q / a, c / q):
+            if r > 0.0 and r < best:
+                best = r
+    return best
+
+
+@njit
+def _thresholds(u, dx, tan_t, offsets, out):
+    """T per offset (see :func:`repose_thresholds`) into ``out``."""
+    sin_t = tan_t / math.sqrt(1.0 + tan_t * tan_t)
+    for o in range(offsets.shape[0]):
+        dr, dc = offsets[o, 0], offsets[o, 1]
+        d = math.hypot(dr, dc) * dx
+        db = -(u[0] * dc + u[1] * dr) * dx / u[2]
+        out[o] = min(_exact_threshold(u[2], sin_t, d, db), d * tan_t)
+
+
+_OFFSET_TABLE = np.array(_OFFSETS, dtype=np.float64)
 
 
 def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
@@ -175,58 +196,16 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
     if u[2] <= math.cos(math.radians(TIPPED_OVER_DEG)):
         raise ValueError(f"up: the container is tipped over (tilt past {TIPPED_OVER_DEG} deg), "
                          f"there is no bottom to rest on; got {tuple(up)!r}")
-    sin_t = tan_t / math.sqrt(1.0 + tan_t * tan_t)
     out = np.empty(len(_OFFSETS))
-    for o, (dr, dc) in enumerate(_OFFSETS):
-        d = math.hypot(dr, dc) * dx
-        db = -(u[0] * dc + u[1] * dr) * dx / u[2]
-        out[o] = min(_exact_threshold(float(u[2]), sin_t, d, db), d * tan_t)
+    _thresholds(u, dx, tan_t, _OFFSET_TABLE, out)
     return out
 
 
 # -- the compiled kernels ------------------------------------------------------------------
 
-@njit
-def _add(j, mark, stamp, lst, count):
-    """Put cell j on the list ``lst`` stamped ``stamp`` (once); returns the new count."""
-    if mark[j] != stamp:
-        mark[j] = stamp
-        lst[count] = j
-        count += 1
-    return count
-
-
-@njit
-def keep_one(flux, i, o):
-    """Whether an earlier offset than ``o`` of cell i already holds the whole share 1."""
-    for q in range(o):
-        if flux[i, q] == 1.0:
-            return True
-    return False
-
-
-@njit
-def _clear(i, keep, rate, cap_out, cap_in, indeg, flux):
-    """Reset cell i's per-substep state."""
-    keep[i] = 0
-    rate[i] = 0.0
-    cap_out[i] = 0.0
-    cap_in[i] = 0.0
-    indeg[i] = 0
-    for o in range(8):
-        flux[i, o] = 0.0
-
-
-@njit
-def _inflow(i, nb, opp, mark, epoch, flux):
-    """What cell i receives this substep: the fluxes its awake neighbours send it (m)."""
-    total = 0.0
-    for o in range(8):
-        j = nb[i, o]
-        if j != i and mark[j] == epoch:
-            total += flux[j, opp[o]]
-    return total
-
+# The small helpers below are written into each kernel as inner functions (numba inlines
+# those): a call to a separate compiled function that takes arrays costs a reference-count
+# update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
 def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hup, cap_out,
@@ -240,6 +219,36 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
     fluxes (m) of every substep added when ``recording``. Returns (moved height summed over
     cells (m), substeps run, seconds simulated before all slept or dt).
     """
+    def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
+        if mark[j] != stamp:
+            mark[j] = stamp
+            lists[row, count] = j
+            count += 1
+        return count
+
+    def clear(i):                        # reset cell i's per-substep state
+        keep[i] = 0
+        rate[i] = 0.0
+        cap_out[i] = 0.0
+        cap_in[i] = 0.0
+        indeg[i] = 0
+        for o in range(8):
+            flux[i, o] = 0.0
+
+    def holds_one(i, o):                 # an earlier offset than o already holds the share 1
+        for q in range(o):
+            if flux[i, q] == 1.0:
+                return True
+        return False
+
+    def inflow_of(i, epoch):             # what cell i receives from its awake neighbours (m)
+        total = 0.0
+        for o in range(8):
+            j = nb[i, o]
+            if j != i and mark[j] == epoch:
+                total += flux[j, opp[o]]
+        return total
+
     cur = state[0]
     count = state[1]
     epoch = state[2]
@@ -249,7 +258,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
     while count > 0:
         lst = lists[cur]
         for p in range(count):
-            _clear(lst[p], keep, rate, cap_out, cap_in, indeg, flux)
+            clear(lst[p])
         # A: donors. Shares of the outflow into flux[i]; rate and the loss cap.
         hmax = 0.0
         p = 0
@@ -297,15 +306,15 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                 e = flux[i, o]
                 if e > 0.0:
                     if film:
-                        flux[i, o] = 1.0 if e == emax and not keep_one(flux, i, o) else 0.0
+                        flux[i, o] = 1.0 if e == emax and not holds_one(i, o) else 0.0
                         if flux[i, o] == 0.0:
                             continue
                     else:
                         flux[i, o] = e / esum
                     k = nb[i, o]
                     if mark[k] != epoch:           # a receiver must be on the list
-                        count = _add(k, mark, epoch, lst, count)
-                        _clear(k, keep, rate, cap_out, cap_in, indeg, flux)
+                        count = add(k, epoch, cur, count)
+                        clear(k)
             cap_out[i] = 0.5 * emin
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
             fall = 0.0                             # the largest drop it falls through
@@ -319,12 +328,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                 hmax = hup[i]
         if hmax == 0.0:
             # nothing can flow: keep only the blocked and the waiting cells awake
-            nxt = lists[1 - cur]
             n2 = 0
             for p in range(count):
                 i = lst[p]
                 if keep[i]:
-                    n2 = _add(i, mark, epoch + 1, nxt, n2)
+                    n2 = add(i, epoch + 1, 1 - cur, n2)
             cur = 1 - cur
             count = n2
             epoch += 1
@@ -398,7 +406,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
             k = order[q]
             if cap_in[k] == 0.0:
                 continue
-            inflow = _inflow(k, nb, opp, mark, epoch, flux)
+            inflow = inflow_of(k, epoch)
             allowed = cap_in[k]
             for o in range(8):
                 allowed += flux[k, o]
@@ -414,7 +422,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
             out = 0.0
             for o in range(8):
                 out += flux[i, o]
-            inn = _inflow(i, nb, opp, mark, epoch, flux)
+            inn = inflow_of(i, epoch)
             if out > 0.0 or inn > 0.0:
                 changed[i] = 1
                 hn = (h[i] - out) + inn
@@ -428,18 +436,17 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                 i = lst[p]
                 for o in range(8):
                     record[i, o] += flux[i, o]
-        nxt = lists[1 - cur]
         n2 = 0
         for p in range(count):
             i = lst[p]
             if changed[i]:
-                n2 = _add(i, mark, epoch + 1, nxt, n2)
+                n2 = add(i, epoch + 1, 1 - cur, n2)
                 for o in range(8):
                     j = nb[i, o]
                     if j != i:
-                        n2 = _add(j, mark, epoch + 1, nxt, n2)
+                        n2 = add(j, epoch + 1, 1 - cur, n2)
             elif keep[i]:
-                n2 = _add(i, mark, epoch + 1, nxt, n2)
+                n2 = add(i, epoch + 1, 1 - cur, n2)
         cur = 1 - cur
         count = n2
         epoch += 1
@@ -457,14 +464,21 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
 @njit
 def _wake(where, nb, mark, lists, state):
     """Wake the cells ``where`` (indices) and their 8 neighbours."""
-    lst = lists[state[0]]
+    def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
+        if mark[j] != stamp:
+            mark[j] = stamp
+            lists[row, count] = j
+            count += 1
+        return count
+
+    cur = state[0]
     count = state[1]
     epoch = state[2]
     for p in range(where.size):
         i = where[p]
-        count = _add(i, mark, epoch, lst, count)
+        count = add(i, epoch, cur, count)
         for o in range(8):
-            count = _add(nb[i, o], mark, epoch, lst, count)
+            count = add(nb[i, o], epoch, cur, count)
     state[1] = count
 
 
@@ -472,7 +486,14 @@ def _wake(where, nb, mark, lists, state):
 def _wake_changed(h, snap, nb, mark, lists, state):
     """Wake every cell whose height differs from ``snap`` (what this stage left) and its
     neighbours; ``snap`` takes the new heights. Returns how many differed."""
-    lst = lists[state[0]]
+    def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
+        if mark[j] != stamp:
+            mark[j] = stamp
+            lists[row, count] = j
+            count += 1
+        return count
+
+    cur = state[0]
     count = state[1]
     epoch = state[2]
     n_changed = 0
@@ -480,11 +501,44 @@ def _wake_changed(h, snap, nb, mark, lists, state):
         if h[i] != snap[i]:
             snap[i] = h[i]
             n_changed += 1
-            count = _add(i, mark, epoch, lst, count)
+            count = add(i, epoch, cur, count)
             for o in range(8):
-                count = _add(nb[i, o], mark, epoch, lst, count)
+                count = add(nb[i, o], epoch, cur, count)
     state[1] = count
     return n_changed
+
+
+@njit
+def _wake_unstable(h, b, nb, thr, tol, mark, lists, state):
+    """Wake every cell that holds material and has a pair over threshold (excess phi_i -
+    phi_k - T_o > ``tol``) and its neighbours: after a change of gravity, the cells that
+    can move now. One pass over the cells; returns how many were unstable."""
+    def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
+        if mark[j] != stamp:
+            mark[j] = stamp
+            lists[row, count] = j
+            count += 1
+        return count
+
+    cur = state[0]
+    count = state[1]
+    epoch = state[2]
+    n_unstable = 0
+    for i in range(h.size):
+        hi = h[i]
+        if hi <= 0.0:
+            continue
+        phi_i = hi + b[i]
+        for o in range(8):
+            k = nb[i, o]
+            if k != i and phi_i - (h[k] + b[k]) - thr[o] > tol:
+                n_unstable += 1
+                count = add(i, epoch, cur, count)
+                for o2 in range(8):
+                    count = add(nb[i, o2], epoch, cur, count)
+                break
+    state[1] = count
+    return n_unstable
 
 
 # -- the Python face ---------------------------------------------------------------------
@@ -586,11 +640,16 @@ class Avalanche:
         return self.state if state is None else state
 
     # -- configuration -----------------------------------------------------------------
-    def set_gravity(self, gravity, tan_repose: float | None = None, state=None):
+    def set_gravity(self, gravity, tan_repose: float | None = None, state=None, h=None):
         """New gravity (container frame, any length > 0) and, if given, tan(angle of
-        repose); recomputes the bottom b and the thresholds and wakes every cell.
-        ValueError naming the argument for bad input (nothing changes then). A container
-        tipped past ``TIPPED_OVER_DEG`` has no bottom: the stage then does nothing."""
+        repose); recomputes the bottom b and the thresholds and wakes every cell, or, given
+        the heights ``h`` (the cell vector this stage last left), only the cells with a pair
+        over the new threshold and their neighbours (a tilt wakes what it sets moving, not
+        the faces that keep a margin). ValueError naming the argument for bad input (nothing
+        changes then). A container tipped past ``TIPPED_OVER_DEG`` has no bottom: the stage
+        then does nothing."""
+        if h is not None:
+            h = self._check_h(h)
         st = self._st(state)
         g = unit_gravity(gravity)
         tan_t = self.tan_repose if tan_repose is None else _positive("tan_repose", tan_repose)
@@ -606,7 +665,32 @@ class Avalanche:
             st.thr[...] = thr
         st.gravity = g
         st.tan = tan_t
-        self.wake_all(st)
+        if h is None or not st.snap_valid or st.tipped:
+            self.wake_all(st)
+        else:
+            _wake_unstable(h, st.b, self._nb, st.thr, self.tolerance, st.mark, st.lists,
+                           st.counters)
+
+    def set_orientation(self, orientation, h, state):
+        """:meth:`set_gravity` for the frame: ``orientation`` a
+        :class:`gib_ros.core.gravity.Orientation` (gravity already a unit vector, its
+        bottom b already computed: nothing is validated or computed twice), ``h`` the heights;
+        wakes the cells that the new gravity sets moving."""
+        st = state
+        st.tipped = orientation.tipped
+        if not st.tipped:
+            if orientation.b is None:
+                st.b[...] = 0.0
+            else:
+                st.b[...] = orientation.b
+            _thresholds(orientation.up, self.dx, self.tan_repose, _OFFSET_TABLE, st.thr)
+        st.gravity = orientation.gravity
+        st.tan = self.tan_repose
+        if not st.snap_valid or st.tipped:
+            self.wake_all(st)
+        else:
+            _wake_unstable(h, st.b, self._nb, st.thr, self.tolerance, st.mark, st.lists,
+                           st.counters)
 
     def thresholds(self, state=None) -> np.ndarray:
         """T (8,) (m), the largest stable potential drop per offset (a copy)."""
@@ -744,10 +828,10 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
     kernel, st = scene.avalanche, state.avalanche
     if kernel is None:
         return 0.0
-    if st.source is not state.orientation:           # gravity changed: new thresholds
-        kernel.set_gravity(state.orientation.gravity, state=st)
-        st.source = state.orientation
     kernel.wake_changed(state.h, st)                  # what slide, collapse, pour wrote
+    if st.source is not state.orientation:           # gravity changed: new thresholds
+        kernel.set_orientation(state.orientation, state.h, st)
+        st.source = state.orientation
     return kernel.step(state.h, dt, blocked=blocked, state=st)
 
 

@@ -36,6 +36,7 @@ import numpy as np
 
 from .avalanche import SETTLE_TOLERANCE
 from .gravity import STANDARD_GRAVITY
+from .manipulation_kernels import pour_rim, slide_substeps
 
 MAX_SLIDE_SPEED = 0.5   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
 
@@ -65,11 +66,9 @@ def slide_stage(scene, state, dt: float) -> float:
     state.slide_speed = slide_speed(state.slide_speed, o.up, m.tan_friction, dt)
     if state.slide_speed <= 0.0:
         return 0.0
-    before = state.h.copy()
-    slid = slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up, m.tan_friction,
-                 dt, m.tan_repose) * c.cell_area
-    if slid > 0.0 and np.array_equal(state.h, before):
-        slid = 0.0                               # fluxes below the heights' resolution
+    slid, changed = _slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up,
+                           m.tan_friction, dt, m.tan_repose)
+    slid = slid * c.cell_area if changed else 0.0   # fluxes below the heights' resolution
     if slid == 0.0:
         state.slide_speed = 0.0                  # jammed against the wall: at rest
     return slid
@@ -84,74 +83,47 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
     in the container frame. Returns the volume moved per unit cell area (m, summed).
     Volume is conserved exactly (a face to a wall passes nothing) and heights stay >= 0
     (the outflow Courant numbers add up to at most 1 per substep).
+
+    Per substep (a Jacobi update, the loops in
+    :func:`gib_ros.core.manipulation_kernels.slide_substeps`), along each axis of the
+    downhill direction: a column whose surface falls to its neighbour by more than the
+    friction drop, and that does not lean on a thicker one, passes its Courant share; into a
+    jammed column it pours no more than levels the two (no overshoot, so a jammed pile never
+    grows past what feeds it); a film under FILM_HEIGHT moves on whole; a surface falling
+    more steeply than the angle of repose runs down over the pile in front, half its excess
+    a substep, leaning or not; fluxes below SETTLE_TOLERANCE dx stop (the jam and run
+    limits halve towards 0: what is left is no grain).
     """
+    return _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose)[0]
+
+
+def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose):
+    """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
     sin_a = math.hypot(up[0], up[1])
     if v <= 0.0 or sin_a < 1e-12:
-        return 0.0
+        return 0.0, False
     d = (-up[0] / sin_a, -up[1] / sin_a)            # downhill direction on the bottom
     shift = v * dt / dx                              # cells per frame
     cx, cy = shift * abs(d[0]), shift * abs(d[1])
     n_sub = max(1, int(math.ceil(cx + cy - 1e-12)))
-    axes = []
     share = abs(d[0]) + abs(d[1])
-    for courant, offset, component in ((cx / n_sub, (0, 1 if d[0] > 0 else -1), d[0]),
-                                       (cy / n_sub, (1 if d[1] > 0 else -1, 0), d[1])):
-        if courant > 0.0:
-            dst = cells.neighbour[offset]
-            axes.append((courant, dst, cells.inside[offset], dx * tan_friction * abs(component),
+    rows = []
+    for courant, axis, component in ((cx / n_sub, 0 if d[0] > 0 else 1, d[0]),
+                                     (cy / n_sub, 2 if d[1] > 0 else 3, d[1])):
+        if courant > 0.0:        # axis: the index of (0, +-1) or (+-1, 0) in AXIS_OFFSETS
+            rows.append((axis, courant, dx * tan_friction * abs(component),
                          abs(component) / share, dx * tan_repose * abs(component)))
-    moved = 0.0
-    n = cells.n
-    negligible = SETTLE_TOLERANCE * dx           # m: far below a grain (the avalanche's bound)
-    for _ in range(n_sub):
-        phi = h + b
-        fluxes = []
-        film = h < FILM_HEIGHT
-        any_film = bool(film.any())
-        for courant, dst, to_inside, threshold, weight, steepest in axes:
-            h_dst = h[dst]
-            drop = phi - phi[dst]
-            open_face = to_inside & (drop > threshold) & (h >= h_dst)
-            q = h * courant
-            if any_film:                        # a film moves on whole, leaving no endless tail
-                q[film] = weight * h[film]
-            q *= open_face
-            # into a column that cannot pass material on (it is jammed), pour no more than
-            # levels the two: no overshoot, so a jammed pile never grows past what feeds it
-            jam = open_face & ~open_face[dst]
-            if jam.any():
-                q[jam] = np.minimum(q[jam], 0.5 * (h[jam] - h_dst[jam]))
-            # a surface falling downhill more steeply than the angle of repose runs down over
-            # the pile in front, half its excess a substep (no overshoot), leaning or not
-            run = to_inside & (drop > steepest)
-            if run.any():
-                q[run] = np.maximum(q[run],
-                                    np.minimum(weight * h[run], 0.5 * (drop[run] - steepest)))
-            q[q < negligible] = 0.0              # the jam and run limits halve towards 0:
-            fluxes.append((dst, q))              # what is left is no grain, it stops
-        sub = 0.0
-        for dst, q in fluxes:
-            h -= q
-            h += np.bincount(dst, weights=q, minlength=n)
-            sub += float(q.sum())
-        np.maximum(h, 0.0, out=h)        # rounding only: outflows never exceed h
-        moved += sub
-        if sub == 0.0:
-            break
-    return moved
+    nbr = cells.stencil[[r[0] for r in rows]]
+    courant, threshold, weight, steepest = (np.array([r[k] for r in rows]) for k in range(1, 5))
+    moved, changed = slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub,
+                                    FILM_HEIGHT, SETTLE_TOLERANCE * dx)
+    return float(moved), bool(changed)
 
 
 def pour_over_rim(h: np.ndarray, cells, wall_height: float) -> float:
     """Material above the wall at the rim cells pours out; returns it per unit cell area
     (m, summed)."""
-    over = h[cells.rim] - wall_height
-    spill = over > 0.0
-    if not spill.any():
-        return 0.0
-    idx = cells.rim[spill]
-    excess = over[spill]
-    h[idx] -= excess
-    return float(excess.sum())
+    return float(pour_rim(h, cells.rim, wall_height))
 
 
 def pour_stage(scene, state) -> float:

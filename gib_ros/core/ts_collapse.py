@@ -69,12 +69,14 @@ cone is under-filled and every R is 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
+from . import ts_search
 from .collapse import CollapseOutput, Option
 from .events import CollapseEvent
+from .ts_search import level_tolerance  # noqa: F401  (re-exported)
 
 #: Longest 8-neighbour grid path over the straight distance (at 22.5 degrees).
 OCTILE_FACTOR = math.cos(math.pi / 8) + (math.sqrt(2.0) - 1.0) * math.sin(math.pi / 8)
@@ -129,7 +131,8 @@ def steps_for(material) -> int:
 
 @dataclass(frozen=True)
 class _ActiveCollapse:
-    per_frame: np.ndarray   # m per cell, the part of the TS one frame applies (cell vector)
+    cells: np.ndarray       # int cell indices of the collapse area (ascending)
+    per_frame: np.ndarray   # m per cell of ``cells``, the part of the TS one frame applies
     remaining: int          # frames still to apply
     area: np.ndarray        # bool cell vector, the collapse area
 
@@ -164,25 +167,10 @@ class TSState:
 
 
 def apply_surface(h: np.ndarray, delta: np.ndarray) -> float:
-    """Add ``delta`` (m) to the cell vector ``h`` in place, volume exact and h >= 0;
-    returns the height taken (m, summed over cells)."""
-    neg = np.minimum(delta, 0.0)
-    np.maximum(neg, -h, out=neg)
-    taken = -float(neg.sum())
-    pos = np.maximum(delta, 0.0)
-    given = float(pos.sum())
-    if taken <= 0.0 or given <= 0.0:
-        return 0.0
-    h += neg
-    pos *= taken / given
-    h += pos
-    np.maximum(h, 0.0, out=h)
-    return taken
-
-
-def level_tolerance(z) -> float:
-    """Heights (m) closer than this count as one level (round-off of the potential)."""
-    return 1e-9 * max(1.0, float(np.max(np.abs(z)))) if len(z) else 1e-9
+    """Add ``delta`` (m, a cell vector) to the cell vector ``h`` in place, volume exact and
+    h >= 0; returns the height taken (m, summed over cells)."""
+    cells = np.flatnonzero(delta)
+    return float(ts_search.apply_delta(h, cells, np.ascontiguousarray(delta[cells])))
 
 
 def budget_cut(zs: np.ndarray, budget: int, tie: float) -> int:
@@ -190,14 +178,8 @@ def budget_cut(zs: np.ndarray, budget: int, tie: float) -> int:
     about ``budget``: never part of a level (equal candidates are all taken or all left,
     so a symmetric scene stays symmetric), at most MAX_REDUCED_CANDIDATES (then the cut
     falls at the last level boundary before it, or none is taken: the avalanche has them)."""
-    if zs.size <= budget:
-        return int(zs.size)
-    whole = int(np.count_nonzero(zs >= zs[budget - 1] - tie))     # the budget's last level
-    if whole <= MAX_REDUCED_CANDIDATES:
-        return whole
-    steps = np.flatnonzero(zs[:-1] - zs[1:] > tie) + 1             # level boundaries
-    steps = steps[steps <= MAX_REDUCED_CANDIDATES]
-    return int(steps[-1]) if steps.size else 0
+    return int(ts_search.budget_cut(np.asarray(zs, dtype=float), int(budget), float(tie),
+                                    MAX_REDUCED_CANDIDATES))
 
 
 def _levels(z, items, tie) -> list:
@@ -211,24 +193,13 @@ def _levels(z, items, tie) -> list:
     return [r for _, r in runs]
 
 
-def _component(adjacent: np.ndarray, k: int) -> np.ndarray:
-    """Bool mask of the connected component of node ``k`` in the (small, symmetric)
-    adjacency matrix ``adjacent``."""
-    group = np.zeros(adjacent.shape[0], dtype=bool)
-    group[k] = True
-    while True:
-        grown = group | adjacent[group].any(axis=0)
-        if np.array_equal(grown, group):
-            return group
-        group = grown
-
-
 class TSCollapse:
     """The §III model bound to one container.
 
     Works on cell vectors (the container's inside cells, see
     :class:`gib_ros.core.container.CellVectors`): ``h`` and ``b`` are 1-D arrays. The
-    collapses in progress live in a :class:`TSState` (the simulation state), not here.
+    collapses in progress live in a :class:`TSState` (the simulation state), not here. The
+    loops run in the compiled kernels of :mod:`gib_ros.core.ts_search`.
     """
 
     name = "ts"
@@ -250,7 +221,7 @@ class TSCollapse:
     def __init__(self, container, material=None, options=None):
         options = dict(options or {})
         self.container = container
-        self.cells = container.cells
+        self.cells = cells = container.cells
         self.steps = int(options.get("steps", 1 if material is None else steps_for(material)))
         self.pace = options.get("pace", "seconds")
         self.surface_shape = options.get("surface", "cone")
@@ -258,32 +229,44 @@ class TSCollapse:
             raise ValueError(f"surface must be one of {SURFACE_SHAPES}, "
                              f"got {self.surface_shape!r}")
         self.ratio_tolerance = float(options.get("ratio_tolerance", 0.01))
-        self._inv_dist = (1.0 / self.cells.distance)[:, None]
-        self._rim_mask = np.zeros(self.cells.n, dtype=bool)
-        self._rim_mask[self.cells.rim] = True
+        self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int64)
+        self._axis_nb = self._nb[:, :4]
+        self._inv_dist = 1.0 / cells.distance
+        self._rim_mask = np.zeros(cells.n, dtype=bool)
+        self._rim_mask[cells.rim] = True
+        self._no_cells = np.zeros(cells.n, dtype=bool)
+        self._level = np.zeros(cells.n)
+        self._steep = np.zeros(cells.n, dtype=bool)
+        self._index = np.ascontiguousarray(
+            np.where(container.mask, 0, -1).astype(np.int64))
+        self._index[cells.rows, cells.cols] = np.arange(cells.n)
+        self._rows = cells.rows.astype(np.int64)
+        self._cols = cells.cols.astype(np.int64)
+        self._x0, self._y0 = container.origin
+        self._rim_top = container.wall_height * (1.0 - 1e-9)
 
     def new_state(self) -> TSState:
         """No collapse in progress."""
         return TSState()
 
     # -- §III.C ---------------------------------------------------------------------
-    def candidates(self, phi: np.ndarray, h: np.ndarray, nb=None) -> np.ndarray:
+    def _search(self, phi, h, tan_repose, busy):
+        """(candidate cells, number of steep cells) in one compiled pass; ``self._steep``
+        holds the steep cells (module docstring: no steep cell, no under-filled cone)."""
+        limit = self.container.resolution * tan_repose / OCTILE_FACTOR
+        return ts_search.steep_and_candidates(
+            phi, h, self._nb, self._inv_dist, limit, MIN_HEIGHT, MIN_APEX_HEIGHT,
+            self._rim_mask, self._rim_top, self._no_cells if busy is None else busy,
+            self._steep)
+
+    def candidates(self, phi: np.ndarray, h: np.ndarray) -> np.ndarray:
         """Boolean cell vector of vertex candidates, eqs. 2 and 3 (a wall reads as the cell
         itself)."""
-        if nb is None:
-            nb = phi[self.cells.stencil[:4]]
-        cand = ((phi > 0.5 * (nb[0] + nb[1])) & (phi > 0.5 * (nb[2] + nb[3]))
-                & (h > MIN_APEX_HEIGHT))
-        rim = self.cells.rim
-        cand[rim] &= h[rim] < self.container.wall_height * (1.0 - 1e-9)
+        idx, _ = self._search(np.ascontiguousarray(phi, dtype=float),
+                              np.ascontiguousarray(h, dtype=float), 1.0, None)
+        cand = np.zeros(self.cells.n, dtype=bool)
+        cand[idx] = True
         return cand
-
-    def steep_cells(self, phi: np.ndarray, h: np.ndarray, tan_repose: float, nb) -> np.ndarray:
-        """Cells holding material that fall to an 8-neighbour more steeply than
-        tan(theta) / OCTILE_FACTOR: no cone is under-filled unless one lies in its area."""
-        limit = self.container.resolution * tan_repose / OCTILE_FACTOR
-        worst = ((phi - nb) * self._inv_dist).max(axis=0)
-        return (worst > limit) & (h > MIN_HEIGHT)
 
     @staticmethod
     def area_radius(h_apex, b_slope: float, tan_repose: float):
@@ -293,6 +276,13 @@ class TSCollapse:
             return np.full_like(np.asarray(h_apex, dtype=float), np.inf)
         return np.asarray(h_apex, dtype=float) / (tan_repose - b_slope)
 
+    def _reach(self, apexes, b_slope, tan_repose):
+        """Per apex row: the distance (m) beyond which its cone is below the bottom, with a
+        margin for the round-off of a level's potential."""
+        tie = ts_search.level_tolerance(apexes[:, 2])
+        return (self.area_radius(apexes[:, 3] + tie, b_slope, tan_repose) * (1.0 + 1e-6)
+                + self.container.resolution)
+
     # -- §III.D ---------------------------------------------------------------------
     def reduce(self, phi: np.ndarray, h: np.ndarray, idx, tan_repose: float, limit=None) -> list:
         """Final vertex candidates [(x, y, phi_apex, h_apex)], highest first (§III.D).
@@ -301,68 +291,46 @@ class TSCollapse:
         most MAX_DECISIONS_PER_FRAME). Greedy in the paper's order: each kept candidate
         drops those inside its cone; a dropped one drops nothing itself.
         """
-        if len(idx) == 0:
-            return []
-        z = phi[idx]
-        order = np.argsort(-z, kind="stable")
-        idx, zs = idx[order], z[order]
-        hs = h[idx]
-        xs, ys = self.cells.x[idx], self.cells.y[idx]
-        tie = level_tolerance(zs)
-        m = budget_cut(zs, MAX_REDUCED_PER_FRAME, tie)   # the rest waits a frame
-        idx, zs, hs, xs, ys = idx[:m], zs[:m], hs[:m], xs[:m], ys[:m]
-        # the cone tests between all pairs, one small matrix (k <= MAX_REDUCED_CANDIDATES)
-        slope = np.hypot(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :]) * tan_repose
-        level = np.abs(zs[:, None] - zs[None, :]) <= tie
-        joins = level & (slope <= hs[:, None])          # a level candidate within reach
-        covered = (zs[None, :] <= zs[:, None] - slope + tie) | joins
-        alive = np.ones(zs.size, dtype=bool)
-        kept = []
-        k = 0
-        while True:
-            k += int(alive[k:].argmax())                # the highest candidate still alive
-            if not alive[k]:
-                break
-            if limit is not None and len(kept) >= limit and zs[k] < kept[-1][2] - tie:
-                break                                   # the budget ends between two levels
-            group = _component(joins & alive[None, :] & alive[:, None], k)
-            for j in np.flatnonzero(group):
-                alive &= ~covered[j]
-            alive &= ~group
-            n = int(np.count_nonzero(group))
-            kept.append((float(xs[group].sum()) / n, float(ys[group].sum()) / n, float(zs[k]),
-                         float(hs[group].sum()) / n))
-        return kept
+        rows = self._reduce(np.ascontiguousarray(phi, dtype=float),
+                            np.ascontiguousarray(h, dtype=float),
+                            np.asarray(idx, dtype=np.int64), tan_repose, limit)
+        return [tuple(float(v) for v in row) for row in rows]
+
+    def _reduce(self, phi, h, idx, tan_repose, limit):
+        if idx.size == 0:
+            return np.zeros((0, 4))
+        return ts_search.reduce_candidates(
+            phi, h, idx, self.cells.x, self.cells.y, tan_repose,
+            idx.size if limit is None else int(limit), MAX_REDUCED_PER_FRAME,
+            MAX_REDUCED_CANDIDATES)
 
     # -- §III.E -------------------------------------------------------------------------
     def decide(self, apex, h, b, tan_repose):
-        """(R, V_GIB in m summed over cells, r in m, cone height above the bottom in m) for
-        one apex, eq. 5: one row of :meth:`decide_many`."""
-        ratio, v_gib, r, cone = self.decide_many([apex], h, b, tan_repose)
-        return float(ratio[0]), float(v_gib[0]), r[0], cone[0]
+        """(R, V_GIB in m summed over cells) for one apex (x, y, phi, h_apex), eq. 5."""
+        ratio, v_gib = self._judge(np.asarray([apex], dtype=float),
+                                   np.ascontiguousarray(h, dtype=float), b, np.array([np.inf]),
+                                   tan_repose)
+        return float(ratio[0]), float(v_gib[0])
 
-    def decide_many(self, apexes, h, b, tan_repose):
-        """Eq. 5 for several apexes at once: arrays R (k), V_GIB (k, m summed over cells),
-        r (k x n, m) and the cone height above the bottom (k x n, m), cut at the wall height
-        on the rim cells."""
-        ax = np.array([a[0] for a in apexes])[:, None]
-        ay = np.array([a[1] for a in apexes])[:, None]
-        az = np.array([a[2] for a in apexes])[:, None]
-        r = np.hypot(self.cells.x[None, :] - ax, self.cells.y[None, :] - ay)
-        cone = az - r * tan_repose
-        if b is not None:
-            cone -= b[None, :]
-        np.maximum(cone, 0.0, out=cone)
-        rim = self.cells.rim
-        cone[:, rim] = np.minimum(cone[:, rim], self.container.wall_height)
-        v_p = cone.sum(axis=1)
-        v_gib = np.minimum(h[None, :], cone).sum(axis=1)
-        ratio = np.where(v_p > 0.0, v_gib / np.where(v_p > 0.0, v_p, 1.0), 1.0)
-        return ratio, v_gib, r, cone
+    def _judge(self, apexes, h, b, reach, tan_repose):
+        """(R, V_GIB) per apex row over the cells within ``reach`` (m) of it."""
+        return ts_search.judge(apexes, reach, h, self._level if b is None else b,
+                               self.cells.x, self.cells.y, self._index, self._rim_mask,
+                               self.container.wall_height, tan_repose, self._x0, self._y0,
+                               self.container.resolution)
+
+    def _cone(self, apex, reach, b, tan_repose):
+        """(cells, cone height above the bottom, distance to the apex) of ``apex``'s area."""
+        return ts_search.cone_and_radius(
+            apex, reach, self._level if b is None else b, self.cells.x, self.cells.y,
+            self._index, self._rim_mask, self.container.wall_height, tan_repose, self._x0,
+            self._y0, self.container.resolution)
 
     # -- §III.B -------------------------------------------------------------------------
-    def gaussian_surface(self, r, h_apex, ratio, v_gib):
-        """The paper's literal TS: after-Gaussian minus before-Gaussian, both of volume V_GIB."""
+    def gaussian_surface(self, apex, h_apex, ratio, v_gib):
+        """The paper's literal TS: after-Gaussian minus before-Gaussian, both of volume
+        V_GIB, centred at ``apex`` (x, y): a cell vector (m)."""
+        r = np.hypot(self.cells.x - apex[0], self.cells.y - apex[1])
         volume = v_gib * self.container.cell_area
         r2 = r * r
 
@@ -373,8 +341,9 @@ class TSCollapse:
 
         return gaussian(h_apex * ratio ** (1.0 / 3.0)) - gaussian(h_apex)
 
-    def cone_surface(self, r, h, b, area, tan_repose, keep=None):
-        """TS turning the collapse area into the equal-volume cone at the angle of repose.
+    def cone_surface(self, cells, dist, h, b, area, tan_repose, keep=None):
+        """TS (m, on ``cells``, the collapse area ``area``, distances ``dist`` m to the apex)
+        turning the area into the equal-volume cone at the angle of repose.
 
         After = clip(a - r tan(theta) - b, floor, cap) on the area: floor = min(h, f0) with
         f0 the lowest height on the area's inner edge (a pile on a layer keeps the layer),
@@ -383,73 +352,43 @@ class TSCollapse:
         the two would undo each other in turn);
         cap = the wall height on the rim cells (a collapse does not throw material over the
         wall while there is room below it) and no cap elsewhere. The apex a is solved so
-        that the area keeps its volume, exactly (:meth:`_apex`). If the capped area cannot
-        hold its volume the cap is dropped (and the excess later spills).
-        None if no apex exists.
+        that the area keeps its volume, exactly (:func:`gib_ros.core.ts_search.cone_apex`).
+        If the capped area cannot hold its volume the cap is dropped (and the excess later
+        spills). None if no apex exists.
         """
-        cells = self.cells
-        edge = area & ~area[cells.stencil[:4]].all(axis=0)
-        hv = h[area]
+        edge = ~area[self._axis_nb[cells]].all(axis=1)
+        hv = h[cells]
         total = float(hv.sum())
-        f0 = float(h[edge].min()) if edge.any() else float(hv.min())
+        f0 = float(hv[edge].min()) if edge.any() else float(hv.min())
         floor = np.minimum(hv, f0)
         if keep is not None:                 # what the stable cones next to it stand on
-            floor = np.maximum(floor, np.minimum(hv, keep[area]))
-        c = r[area] * tan_repose
+            floor = np.maximum(floor, np.minimum(hv, keep[cells]))
+        c = dist * tan_repose
         if b is not None:
-            c = c + b[area]
-        rim = self._rim_mask[area]
-        cap = np.where(rim, self.container.wall_height, np.inf)
+            c = c + b[cells]
+        cap = np.where(self._rim_mask[cells], self.container.wall_height, np.inf)
         floor = np.minimum(floor, cap)
-        apex = self._apex(c, floor, cap, total)
-        if apex is None:                      # the rim cannot hold it: no cap (it spills later)
+        apex = ts_search.cone_apex(c, floor, cap, total)
+        if math.isnan(apex):                  # the rim cannot hold it: no cap (it spills later)
             cap = np.full_like(c, np.inf)
-            apex = self._apex(c, floor, cap, total)
-            if apex is None:
+            apex = ts_search.cone_apex(c, floor, cap, total)
+            if math.isnan(apex):
                 return None
-        after = np.clip(apex - c, floor, cap)
-        delta = np.zeros_like(h)
-        delta[area] = after - hv
-        return delta
+        return np.clip(apex - c, floor, cap) - hv
 
     @staticmethod
-    def _apex(c, floor, cap, total):
-        """Apex a with sum(clip(a - c, floor, cap)) = total, exactly, or None.
-
-        f(a) is piecewise linear and non-decreasing: a cell adds slope 1 between its
-        breakpoints c + floor and c + cap. One sort of the breakpoints, then the segment
-        that reaches ``total`` is interpolated.
-        """
-        start = c + floor
-        end = c + cap
-        finite = np.isfinite(end)
-        points = np.concatenate([start, end[finite]])
-        change = np.concatenate([np.ones(start.size), -np.ones(int(finite.sum()))])
-        order = np.argsort(points, kind="stable")
-        points, change = points[order], change[order]
-        slope = np.cumsum(change)                  # slope of f just after each point
-        f = float(floor.sum()) + np.concatenate([[0.0], np.cumsum(slope[:-1] * np.diff(points))])
-        reach = np.flatnonzero(f >= total - 1e-15 * max(abs(total), 1.0))
-        if reach.size:
-            i = int(reach[0])
-            if i == 0:
-                return float(points[0])
-            i -= 1                                 # total lies on the segment after point i
-            return (float(points[i] + (total - f[i]) / slope[i]) if slope[i] > 0
-                    else float(points[i + 1]))
-        if slope[-1] <= 0:
-            return None                            # capped out: the area cannot hold it
-        return float(points[-1] + (total - f[-1]) / slope[-1])
-
-    @staticmethod
-    def lowers_energy(h, b, delta) -> bool:
-        """Whether applying ``delta`` in equal parts lowers the potential energy at every part.
+    def lowers_energy(h, b, delta, cells=None) -> bool:
+        """Whether applying ``delta`` (m, on ``cells``, or a cell vector) in equal parts
+        lowers the potential energy at every part.
 
         E(t) = sum((h + t delta + b)^2 - b^2) rho g dA / 2 is convex in t, so it falls all
         along t in [0, 1] exactly when its slope at t = 1, sum(delta (h + delta + b)), is
         <= 0. A TS that fails this would carry material uphill (the cone of a pile's
         volume built over a hollow in a layer, say) and is not applied.
         """
+        if cells is not None:
+            h = h[cells]
+            b = None if b is None else b[cells]
         phi_after = h + delta if b is None else h + delta + b
         return float(np.dot(delta, phi_after)) <= 0.0
 
@@ -466,15 +405,22 @@ class TSCollapse:
             # on a level container no frame may raise the potential energy, whatever was
             # started while it was tilted: a collapse whose next part would is dropped
             state.active = [c for c in state.active
-                            if float(np.dot(c.per_frame, 2.0 * h + c.per_frame)) <= 0.0]
+                            if float(np.dot(c.per_frame, 2.0 * h[c.cells] + c.per_frame)) <= 0.0]
             if not state.active:
                 return CollapseOutput(events=events)
-        total = state.active[0].per_frame.copy()
-        for c in state.active[1:]:
-            total += c.per_frame
-        state.active = [replace(c, remaining=c.remaining - 1) for c in state.active
-                        if c.remaining > 1]
-        moved = apply_surface(h, total) * self.container.cell_area
+        if len(state.active) == 1:
+            cells, delta = state.active[0].cells, state.active[0].per_frame
+        elif self.surface_shape == "cone":      # the areas of cone collapses are apart
+            cells = np.concatenate([c.cells for c in state.active])
+            delta = np.concatenate([c.per_frame for c in state.active])
+        else:                                   # Gaussians reach every cell: add them up
+            cells, at = np.unique(np.concatenate([c.cells for c in state.active]),
+                                  return_inverse=True)
+            delta = np.bincount(at, weights=np.concatenate([c.per_frame for c in state.active]),
+                                minlength=cells.size)
+        state.active = [_ActiveCollapse(c.cells, c.per_frame, c.remaining - 1, c.area)
+                        for c in state.active if c.remaining > 1]
+        moved = float(ts_search.apply_delta(h, cells, delta)) * self.container.cell_area
         return CollapseOutput(moved=moved, events=events, busy_area=state.busy_area())
 
     def frames_per_collapse(self, dt: float) -> int:
@@ -488,83 +434,81 @@ class TSCollapse:
         """§III.C-E in one frame: find, reduce and judge the candidates; every unstable area
         that does not overlap a collapse in progress gets its TS (§III.B) added to
         ``state``. Returns the events of the collapses started."""
-        nb = phi[self.cells.stencil]
-        steep = self.steep_cells(phi, h, tan_repose, nb)
-        if not steep.any():
-            return []
-        cand = self.candidates(phi, h, nb)
         busy = state.busy_area()
-        if busy is not None:
-            cand &= ~busy
-        idx = np.nonzero(cand)[0]
+        idx, n_steep = self._search(phi, h, tan_repose, busy)
+        if n_steep == 0:
+            return []
         # prune only when there are more candidates than a frame judges: judging a few
         # costs less than pruning them, and the judgement is exact
         if idx.size > MAX_DECISIONS_PER_FRAME:
             reach = self.area_radius(h[idx], b_slope, tan_repose)
-            keep = self._within(idx, reach + self.container.resolution, steep)
+            keep = self._within(idx, reach + self.container.resolution, self._steep)
             idx, reach = idx[keep], reach[keep]
             if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
                 idx = idx[~self._within(idx, reach, busy)]
-        apexes = self.reduce(phi, h, idx, tan_repose, limit=MAX_DECISIONS_PER_FRAME)
-        if not apexes:
+        apexes = self._reduce(phi, h, idx, tan_repose, MAX_DECISIONS_PER_FRAME)
+        if apexes.shape[0] == 0:
             return []
-        ratios, v_gibs, rs, cones = self.decide_many(apexes, h, b, tan_repose)
+        reach = self._reach(apexes, b_slope, tan_repose)
+        ratios, v_gibs = self._judge(apexes, h, b, reach, tan_repose)
         unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
+        if not unstable.any():
+            return []
+        areas = {k: self._cone(apexes[k], reach[k], b, tan_repose)
+                 for k in range(apexes.shape[0])}
         # what the stable cones of this frame stand on, kept by every collapse
-        stable = cones[~unstable].max(axis=0) if (~unstable).any() else None
+        stable = None
+        for k in np.flatnonzero(~unstable):
+            if stable is None:
+                stable = np.zeros(self.cells.n)
+            cells, cone, _ = areas[k]
+            np.maximum.at(stable, cells, cone)
+        masks = {}
+        for k in np.flatnonzero(unstable):
+            masks[k] = np.zeros(self.cells.n, dtype=bool)
+            masks[k][areas[k][0]] = True
         events = []
         surfaces = 0
         frames = self.frames_per_collapse(dt)
-        for level in _levels([apexes[k][2] for k in np.flatnonzero(unstable)],
-                             np.flatnonzero(unstable), level_tolerance(phi)):
+        for level in _levels(apexes[unstable, 2], np.flatnonzero(unstable),
+                             ts_search.level_tolerance(phi)):
             if surfaces >= MAX_SURFACES_PER_FRAME:
                 break                    # the budget ends between two levels
-            areas = {k: cones[k] > 0.0 for k in level}
             for k in level:
-                area = areas[k]
-                if busy is not None and (area & busy).any():
+                area = masks[k]
+                cells, _, dist = areas[k]
+                if busy is not None and busy[cells].any():
                     continue             # overlaps a collapse in progress: wait for it
-                if any((area & areas[j]).any() for j in level if j != k):
+                if any(masks[j][cells].any() for j in level if j != k):
                     continue             # overlaps an equal one: neither goes first (symmetry)
                 surfaces += 1
-                x, y, z, h_apex = apexes[k]
-                ratio, v_gib, r = float(ratios[k]), float(v_gibs[k]), rs[k]
+                x, y, z, h_apex = (float(v) for v in apexes[k])
+                ratio, v_gib = float(ratios[k]), float(v_gibs[k])
                 if self.surface_shape == "gaussian":
-                    delta = self.gaussian_surface(r, h_apex, ratio, v_gib)
+                    delta = self.gaussian_surface((x, y), h_apex, ratio, v_gib)
+                    cells = np.arange(self.cells.n)
                 else:
-                    delta = self.cone_surface(r, h, b, area, tan_repose, keep=stable)
+                    delta = self.cone_surface(cells, dist, h, b, area, tan_repose, keep=stable)
                     if delta is None:
                         continue
-                if b is None and not self.lowers_energy(h, b, delta):
+                if b is None and not self.lowers_energy(h, b, delta, cells):
                     continue             # it would lift material: no collapse here
-                state.active.append(_ActiveCollapse(delta / frames, frames, area))
+                state.active.append(_ActiveCollapse(cells, delta / frames, frames, area))
                 busy = area.copy() if busy is None else (busy | area)
                 events.append(CollapseEvent(
-                    x=x, y=y, apex_height=h_apex, radius=float(r[area].max()), ratio=ratio,
+                    x=x, y=y, apex_height=h_apex, radius=float(dist.max()), ratio=ratio,
                     volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
                     steps=frames, model=self.name))
         return events
 
     def _within(self, idx, radius, cells_mask):
         """For candidates ``idx``: does ``cells_mask`` hold a cell within ``radius`` (m) of
-        them? Exact discs when the pairs are few, else the enclosing squares from one
-        summed-area table, O(1) a candidate.
+        them? (:func:`gib_ros.core.ts_search.within`.)
 
         Used twice: a candidate with no steep cell within its area's radius bound has R = 1
         (module docstring); one with a collapse in progress within it waits (the square
         holds the disc, so this errs on the side of waiting)."""
-        cells = self.cells
         c = self.container
-        marked = np.flatnonzero(cells_mask)
-        if idx.size * marked.size <= 20_000:          # few pairs: exact discs, cheaper
-            d2 = ((cells.x[idx, None] - cells.x[marked]) ** 2
-                  + (cells.y[idx, None] - cells.y[marked]) ** 2)
-            return (d2 <= (radius * radius)[:, None]).any(axis=1)
-        grid = np.zeros((c.ny + 1, c.nx + 1))
-        grid[cells.rows + 1, cells.cols + 1] = cells_mask
-        table = grid.cumsum(axis=0).cumsum(axis=1)
-        reach = np.minimum(np.ceil(radius / c.resolution), max(c.ny, c.nx)).astype(np.intp)
-        r, k = cells.rows[idx], cells.cols[idx]
-        i0, i1 = np.maximum(r - reach, 0), np.minimum(r + reach + 1, c.ny)
-        j0, j1 = np.maximum(k - reach, 0), np.minimum(k + reach + 1, c.nx)
-        return (table[i1, j1] - table[i0, j1] - table[i1, j0] + table[i0, j0]) > 0
+        return ts_search.within(idx, np.ascontiguousarray(radius, dtype=float), cells_mask,
+                                self.cells.x, self.cells.y, self._rows, self._cols, c.ny, c.nx,
+                                c.resolution)

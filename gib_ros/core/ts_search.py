@@ -1,0 +1,338 @@
+"""The compiled kernels of the §III TS collapse: its per-frame search and its surfaces.
+
+:class:`gib_ros.core.ts_collapse.TSCollapse` is the model (what it does and why, with the
+paper's equations); this module holds the loops it runs every frame, compiled with numba
+(:mod:`gib_ros.core.compiled`), one implementation each:
+
+* :func:`steep_and_candidates`: one pass over the cells (§III.C, eqs. 2 and 3, and the
+  steepness test that skips a frame in which no cone can be under-filled);
+* :func:`within`: does a cell set hold a cell within a radius of each candidate;
+* :func:`reduce_candidates`: the greedy cone-of-repose reduction (§III.D);
+* :func:`judge`: R = V_GIB / V_p of each final candidate (§III.E, eq. 5), only over the
+  cells its area can reach;
+* :func:`cone_and_radius`: the cone of one apex (for the collapse area and its surface);
+* :func:`cone_apex`: the apex that gives a clipped cone an exact volume (§III.B);
+* :func:`apply_delta`: add a TS to the heights, volume exact and heights >= 0.
+
+Heights in m, coordinates in m, cell vectors as in
+:class:`gib_ros.core.container.CellVectors`. No kernel here allocates per cell unless it
+returns a cell vector.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .compiled import njit
+
+
+@njit
+def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_rim, rim_top,
+                         busy, steep):
+    """One pass: ``steep[i]`` (bool, written) is whether cell i holds material (h >
+    ``min_height``) and falls to an 8-neighbour more steeply than ``limit`` (m of drop per
+    cell of distance, ``inv_dist`` (8) the inverse distances in cells); returns the indices
+    of the vertex candidates (eqs. 2 and 3: phi above the mean of its two x neighbours and of
+    its two y neighbours, h > ``min_apex``, a rim cell below ``rim_top`` m, not ``busy``)
+    and the number of steep cells. ``nb`` (n, 8): neighbour indices, a wall the cell itself."""
+    n = h.size
+    count = 0
+    n_steep = 0
+    cand = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        p = phi[i]
+        worst = -np.inf
+        for o in range(8):
+            d = (p - phi[nb[i, o]]) * inv_dist[o]
+            if d > worst:
+                worst = d
+        s = worst > limit and h[i] > min_height
+        steep[i] = s
+        n_steep += s
+        if (h[i] > min_apex and not busy[i]
+                and p > 0.5 * (phi[nb[i, 0]] + phi[nb[i, 1]])
+                and p > 0.5 * (phi[nb[i, 2]] + phi[nb[i, 3]])
+                and (not is_rim[i] or h[i] < rim_top)):
+            cand[count] = i
+            count += 1
+    return cand[:count], n_steep
+
+
+@njit
+def within(idx, radius, mask, x, y, rows, cols, ny, nx, dx):
+    """For the cells ``idx``: does ``mask`` (bool cell vector) hold a cell within ``radius``
+    (m, one per entry of idx, may be inf) of it? Exact discs when the pairs are few, else
+    the enclosing squares from one summed-area table, O(1) a candidate (the square holds the
+    disc, so this errs towards True)."""
+    marked = np.flatnonzero(mask)
+    out = np.zeros(idx.size, dtype=np.bool_)
+    if idx.size * marked.size <= 20_000:
+        for a in range(idx.size):
+            i = idx[a]
+            r2 = radius[a] * radius[a]
+            for m in marked:
+                if (x[i] - x[m]) ** 2 + (y[i] - y[m]) ** 2 <= r2:
+                    out[a] = True
+                    break
+        return out
+    table = np.zeros((ny + 1, nx + 1))
+    for m in marked:
+        table[rows[m] + 1, cols[m] + 1] = 1.0
+    for r in range(1, ny + 1):
+        for c in range(1, nx + 1):
+            table[r, c] += table[r - 1, c] + table[r, c - 1] - table[r - 1, c - 1]
+    big = max(ny, nx)
+    for a in range(idx.size):
+        reach = big if not radius[a] / dx < big else int(math.ceil(radius[a] / dx))
+        r, k = rows[idx[a]], cols[idx[a]]
+        i0, i1 = max(r - reach, 0), min(r + reach + 1, ny)
+        j0, j1 = max(k - reach, 0), min(k + reach + 1, nx)
+        out[a] = table[i1, j1] - table[i0, j1] - table[i1, j0] + table[i0, j0] > 0.0
+    return out
+
+
+@njit
+def level_tolerance(z) -> float:
+    """Heights (m) closer than this count as one level (round-off of the potential)."""
+    if z.size == 0:
+        return 1e-9
+    return 1e-9 * max(1.0, np.max(np.abs(z)))
+
+
+@njit
+def budget_cut(zs, budget, tie, most):
+    """How many of the candidates ``zs`` (sorted high to low) a frame takes when it takes
+    about ``budget``: never part of a level (equal candidates are all taken or all left, so a
+    symmetric scene stays symmetric), at most ``most`` (then the cut falls at the last level
+    boundary before it, or none is taken)."""
+    if zs.size <= budget:
+        return zs.size
+    last = zs[budget - 1] - tie
+    whole = 0
+    for z in zs:
+        whole += z >= last
+    if whole <= most:
+        return whole
+    cut = 0
+    for k in range(1, min(zs.size, most) + 1):
+        if zs[k - 1] - zs[k] > tie:
+            cut = k
+    return cut
+
+
+@njit
+def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
+    """Final vertex candidates, highest first (§III.D): rows (x m, y m, phi_apex m, h_apex
+    m). Greedy in the paper's order: each kept candidate drops those inside its cone (apex
+    at its top, slope tan_repose); level candidates within reach of each other join into one,
+    at their centroid. At most ``budget`` candidates (whole levels, :func:`budget_cut`) are
+    looked at; after ``limit`` kept ones the search stops at the next level boundary."""
+    z = phi[idx]
+    order = np.argsort(-z, kind="mergesort")
+    zs = z[order]
+    tie = level_tolerance(zs)
+    m = budget_cut(zs, budget, tie, most)
+    sel = idx[order[:m]]
+    zs = zs[:m]
+    hs = h[sel]
+    xs = x[sel]
+    ys = y[sel]
+    alive = np.ones(m, dtype=np.bool_)
+    group = np.zeros(m, dtype=np.bool_)
+    stack = np.empty(m, dtype=np.int64)
+    kept = np.empty((m, 4))
+    n_kept = 0
+    for k in range(m):
+        if not alive[k]:
+            continue
+        if n_kept >= limit and zs[k] < kept[n_kept - 1, 2] - tie:
+            break                                   # the budget ends between two levels
+        # the connected component of k among alive level candidates within reach
+        group[:] = False
+        group[k] = True
+        stack[0] = k
+        top = 1
+        while top:
+            top -= 1
+            i = stack[top]
+            for j in range(m):
+                if (alive[j] and not group[j] and abs(zs[i] - zs[j]) <= tie
+                        and math.hypot(xs[i] - xs[j], ys[i] - ys[j]) * tan_repose <= hs[i]):
+                    group[j] = True
+                    stack[top] = j
+                    top += 1
+        sx = 0.0
+        sy = 0.0
+        sh = 0.0
+        count = 0
+        for i in range(m):
+            if group[i]:
+                sx += xs[i]
+                sy += ys[i]
+                sh += hs[i]
+                count += 1
+        for i in range(m):
+            if not group[i]:
+                continue
+            for j in range(m):                      # what the cone of i covers
+                if alive[j] and not group[j]:
+                    slope = math.hypot(xs[i] - xs[j], ys[i] - ys[j]) * tan_repose
+                    if (zs[j] <= zs[i] - slope + tie
+                            or (abs(zs[i] - zs[j]) <= tie and slope <= hs[i])):
+                        alive[j] = False
+        for i in range(m):
+            if group[i]:
+                alive[i] = False
+        kept[n_kept, 0] = sx / count
+        kept[n_kept, 1] = sy / count
+        kept[n_kept, 2] = zs[k]
+        kept[n_kept, 3] = sh / count
+        n_kept += 1
+    return kept[:n_kept].copy()
+
+
+@njit
+def _box(ax, ay, reach, x0, y0, dx, ny, nx):
+    """Rows and columns [r0, r1) x [c0, c1) of the grid within ``reach`` m of (ax, ay)."""
+    if not reach < 1e30:
+        return 0, ny, 0, nx
+    r0 = max(int(math.floor((ay - reach - y0) / dx)) - 1, 0)
+    r1 = min(int(math.ceil((ay + reach - y0) / dx)) + 2, ny)
+    c0 = max(int(math.floor((ax - reach - x0) / dx)) - 1, 0)
+    c1 = min(int(math.ceil((ax + reach - x0) / dx)) + 2, nx)
+    return r0, max(r1, r0), c0, max(c1, c0)
+
+
+@njit
+def judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose, x0, y0, dx):
+    """Eq. 5 for each apex row (x, y, phi, h_apex): (R, V_GIB in m summed over cells) with
+    the cone ``gen = phi - r tan_repose`` above the bottom ``b`` (cut at ``wall_height`` on
+    the rim), over the cells within ``reach[k]`` m (beyond it the cone is below the bottom;
+    inf: every cell). ``index`` (ny, nx): the cell of each grid node or -1."""
+    k = apexes.shape[0]
+    ny, nx = index.shape
+    ratio = np.ones(k)
+    v_gib = np.zeros(k)
+    for a in range(k):
+        ax, ay, az = apexes[a, 0], apexes[a, 1], apexes[a, 2]
+        r0, r1, c0, c1 = _box(ax, ay, reach[a], x0, y0, dx, ny, nx)
+        vp = 0.0
+        vg = 0.0
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                i = index[r, c]
+                if i < 0:
+                    continue
+                cone = az - math.hypot(x[i] - ax, y[i] - ay) * tan_repose - b[i]
+                if cone <= 0.0:
+                    continue
+                if is_rim[i] and cone > wall_height:
+                    cone = wall_height
+                vp += cone
+                vg += min(h[i], cone)
+        v_gib[a] = vg
+        if vp > 0.0:
+            ratio[a] = vg / vp
+    return ratio, v_gib
+
+
+@njit
+def cone_and_radius(apex, reach, b, x, y, index, is_rim, wall_height, tan_repose, x0, y0, dx):
+    """(cells, cone height above the bottom m, distance to the apex m) of the cells where
+    the cone of ``apex`` (x, y, phi, h) stands above the bottom (its collapse area), cut at
+    ``wall_height`` on the rim; cells in grid order."""
+    ny, nx = index.shape
+    ax, ay, az = apex[0], apex[1], apex[2]
+    r0, r1, c0, c1 = _box(ax, ay, reach, x0, y0, dx, ny, nx)
+    size = (r1 - r0) * (c1 - c0)
+    cells = np.empty(size, dtype=np.int64)
+    cone = np.empty(size)
+    dist = np.empty(size)
+    count = 0
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            i = index[r, c]
+            if i < 0:
+                continue
+            d = math.hypot(x[i] - ax, y[i] - ay)
+            v = az - d * tan_repose - b[i]
+            if v <= 0.0:
+                continue
+            if is_rim[i] and v > wall_height:
+                v = wall_height
+            cells[count] = i
+            cone[count] = v
+            dist[count] = d
+            count += 1
+    return cells[:count].copy(), cone[:count].copy(), dist[:count].copy()
+
+
+@njit
+def cone_apex(c, floor, cap, total):
+    """Apex a with sum(clip(a - c, floor, cap)) = total, exactly, or nan if the capped area
+    cannot hold ``total`` (cap may be inf). f(a) is piecewise linear and non-decreasing: a
+    cell adds slope 1 between its breakpoints c + floor and c + cap; one sort of the
+    breakpoints, then the segment that reaches ``total`` is interpolated."""
+    n = c.size
+    n_end = 0
+    for i in range(n):
+        n_end += math.isfinite(cap[i])
+    points = np.empty(n + n_end)
+    change = np.empty(n + n_end)
+    f0 = 0.0
+    j = n
+    for i in range(n):
+        points[i] = c[i] + floor[i]
+        change[i] = 1.0
+        f0 += floor[i]
+        if math.isfinite(cap[i]):
+            points[j] = c[i] + cap[i]
+            change[j] = -1.0
+            j += 1
+    order = np.argsort(points, kind="mergesort")
+    points = points[order]
+    change = change[order]
+    goal = total - 1e-15 * max(abs(total), 1.0)
+    f = f0
+    slope = 0.0
+    for i in range(points.size):
+        if i > 0:
+            f_next = f + slope * (points[i] - points[i - 1])
+            if f_next >= goal:          # total lies on the segment after point i - 1
+                if slope > 0.0:
+                    return points[i - 1] + (total - f) / slope
+                return points[i]
+            f = f_next
+        elif f >= goal:
+            return points[0]
+        slope += change[i]
+    if slope <= 0.0:
+        return np.nan                   # capped out: the area cannot hold it
+    return points[-1] + (total - f) / slope
+
+
+@njit
+def apply_delta(h, cells, delta):
+    """Add ``delta`` (m) at ``cells`` of the cell vector ``h`` in place, volume exact and
+    h >= 0: the negative part is limited to the material present, the positive part scaled
+    to what was taken. Returns the height taken (m, summed over cells)."""
+    taken = 0.0
+    given = 0.0
+    for k in range(cells.size):
+        d = delta[k]
+        if d < 0.0:
+            taken += min(-d, h[cells[k]])
+        else:
+            given += d
+    if taken <= 0.0 or given <= 0.0:
+        return 0.0
+    scale = taken / given
+    for k in range(cells.size):
+        i = cells[k]
+        d = delta[k]
+        if d < 0.0:
+            h[i] = max(h[i] + max(d, -h[i]), 0.0)
+        else:
+            h[i] = max(h[i] + d * scale, 0.0)
+    return taken

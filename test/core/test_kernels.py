@@ -1,0 +1,139 @@
+"""The compiled kernels of the TS collapse, the slide and the tilt wake: each against its
+definition, with hypothesis."""
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
+from gib_ros.core import ts_search
+from gib_ros.core.avalanche import Avalanche, SETTLE_TOLERANCE
+from gib_ros.core.container import Container, regular_polygon
+from gib_ros.core.gravity import orient
+
+SETTINGS = settings(max_examples=40, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+def _pan(n=24, radius=0.1):
+    return Container.build(regular_polygon(radius, 48), 0.05, 2.0 * radius / n)
+
+
+@SETTINGS
+@given(st.integers(0, 2**31 - 1), st.integers(1, 40), st.floats(0.0, 0.2))
+def test_cone_apex_gives_the_exact_volume(seed, n, cap_share):
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(0.0, 0.05, n)
+    floor = rng.uniform(0.0, 0.01, n)
+    cap = np.where(rng.random(n) < cap_share, floor + rng.uniform(0.0, 0.02, n), np.inf)
+    total = float(floor.sum() + rng.uniform(0.0, 0.05))
+    a = ts_search.cone_apex(c, floor, cap, total)
+    room = float(np.minimum(cap, 1e9).sum()) if np.isfinite(cap).all() else math.inf
+    if math.isnan(a):
+        assert total > room * (1.0 - 1e-12)           # only when the capped area is full
+    else:
+        got = float(np.clip(a - c, floor, cap).sum())
+        assert abs(got - total) <= 1e-12 * max(1.0, total)
+
+
+@SETTINGS
+@given(st.integers(0, 2**31 - 1), st.integers(1, 60))
+def test_apply_delta_keeps_volume_and_heights_non_negative(seed, n):
+    rng = np.random.default_rng(seed)
+    h = rng.uniform(0.0, 0.01, 80) * (rng.random(80) < 0.7)
+    cells = np.sort(rng.choice(80, n, replace=False))
+    delta = rng.normal(0.0, 0.01, n)
+    before = h.copy()
+    taken = ts_search.apply_delta(h, cells, delta)
+    assert (h >= 0.0).all() and np.isfinite(h).all()
+    assert abs(h.sum() - before.sum()) <= 1e-15 * 80 + 1e-12 * before.sum()
+    untouched = np.setdiff1d(np.arange(80), cells)
+    assert np.array_equal(h[untouched], before[untouched])
+    assert taken >= 0.0
+
+
+@SETTINGS
+@given(st.integers(0, 2**31 - 1), st.integers(1, 30), st.integers(0, 400))
+def test_within_finds_exactly_the_discs_or_their_squares(seed, k, n_marked):
+    c = _pan(40)
+    cells = c.cells
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(cells.n, k, replace=False).astype(np.int64)
+    radius = rng.uniform(0.0, 0.05, k)
+    mask = np.zeros(cells.n, dtype=bool)
+    mask[rng.choice(cells.n, min(n_marked, cells.n), replace=False)] = True
+    got = ts_search.within(idx, radius, mask, cells.x, cells.y, cells.rows.astype(np.int64),
+                           cells.cols.astype(np.int64), c.ny, c.nx, c.resolution)
+    d2 = ((cells.x[idx, None] - cells.x[mask]) ** 2 + (cells.y[idx, None] - cells.y[mask]) ** 2)
+    exact = (d2 <= (radius ** 2)[:, None]).any(axis=1)
+    if k * int(mask.sum()) <= 20_000:
+        assert np.array_equal(got, exact)
+    else:
+        assert (got | ~exact).all()                   # the square holds the disc
+        reach = np.ceil(radius / c.resolution)[:, None]
+        square = ((np.abs(cells.rows[idx, None] - cells.rows[mask]) <= reach)
+                  & (np.abs(cells.cols[idx, None] - cells.cols[mask]) <= reach)).any(axis=1)
+        assert np.array_equal(got, square)
+
+
+def test_judge_over_the_reach_equals_judge_over_every_cell():
+    """The bounded judgement (only cells within the area's radius bound) gives the same R
+    and V_GIB as the sum over the whole container, tilted or level."""
+    for tilt in (0.0, 20.0, 35.0):
+        sim = Simulator({"resolution": 0.006, "initial": {"preset": "spike", "volume": 3e-4}})
+        g = gravity_from_quaternion(*quaternion_from_tilt(tilt, 0.4 * tilt))
+        o = orient(g, sim.container.cells, sim.container.centre)
+        h = sim.state.h
+        phi = h if o.b is None else h + o.b
+        model = sim.scene.collapse
+        idx, _ = model._search(phi, h, sim.material.tan_repose, None)
+        apexes = model._reduce(phi, h, idx, sim.material.tan_repose, 4)
+        assert apexes.shape[0] >= 1
+        bound = model._reach(apexes, o.b_slope, sim.material.tan_repose)
+        near = model._judge(apexes, h, o.b, bound, sim.material.tan_repose)
+        every = model._judge(apexes, h, o.b, np.full(len(apexes), np.inf),
+                             sim.material.tan_repose)
+        np.testing.assert_allclose(near[0], every[0], rtol=1e-12)
+        np.testing.assert_allclose(near[1], every[1], rtol=1e-12)
+
+
+def _settled(av, h):
+    for _ in range(3000):
+        av.step(h, 1.0 / 60.0)
+        if av.settled:
+            return h
+    raise AssertionError("did not settle")
+
+
+def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
+    """A settled pile tilted by less than its faces' margin wakes nothing; a tilt that tips
+    some faces past repose wakes those (and their neighbours), not the whole pan, and the
+    result equals that of waking every cell."""
+    c = _pan(64, 0.15)
+    av = Avalanche(c, math.tan(math.radians(40.0)))
+    r = np.hypot(c.cells.x - 0.03, c.cells.y)
+    h = np.ascontiguousarray(np.maximum(0.02 - r * 0.5, 0.0))     # a cone at 26.6 deg
+    h = _settled(av, h)
+    for tilt, woken in ((5.0, False), (20.0, True)):
+        g = gravity_from_quaternion(*quaternion_from_tilt(tilt, 0.0))
+        o = orient(g, c.cells, c.centre)
+        st_few = av.new_state()
+        st_all = av.new_state()
+        for st_ in (st_few, st_all):
+            st_.snap[...] = h
+            st_.snap_valid = True
+            st_.counters[1] = 0                       # everything asleep, as after settling
+            st_.counters[2] += 1                      # (a new epoch: no cell is on the list)
+        av.set_orientation(o, h, st_few)
+        av.set_gravity(g, state=st_all)               # the reference: wakes every cell
+        assert st_all.n_awake == c.cells.n
+        if not woken:
+            assert st_few.n_awake == 0
+            continue
+        assert 0 < st_few.n_awake < c.cells.n // 2
+        h_few, h_all = h.copy(), h.copy()
+        for _ in range(40):
+            av.step(h_few, 1.0 / 60.0, state=st_few)
+            av.step(h_all, 1.0 / 60.0, state=st_all)
+        assert np.abs(h_few - h_all).max() <= SETTLE_TOLERANCE * c.resolution
+        assert abs(h_few.sum() - h.sum()) <= 1e-12 * h.sum()
