@@ -253,9 +253,9 @@ class TSCollapse:
     def _search(self, phi, h, tan_repose, busy):
         """(candidate cells, number of steep cells) in one compiled pass; ``self._steep``
         holds the steep cells (module docstring: no steep cell, no under-filled cone)."""
-        limit = self.container.resolution * tan_repose / OCTILE_FACTOR
         return ts_search.steep_and_candidates(
-            phi, h, self._nb, self._inv_dist, limit, MIN_HEIGHT, MIN_APEX_HEIGHT,
+            phi, h, self._nb, self._inv_dist, self._steep_limit(tan_repose), MIN_HEIGHT,
+            MIN_APEX_HEIGHT,
             self._rim_mask, self._rim_top, self._no_cells if busy is None else busy,
             self._steep)
 
@@ -268,20 +268,24 @@ class TSCollapse:
         cand[idx] = True
         return cand
 
+    def _steep_limit(self, tan_repose):
+        """The drop (m per cell of distance) past which a cell counts as steep:
+        dx tan(theta) / OCTILE_FACTOR (module docstring)."""
+        return self.container.resolution * tan_repose / OCTILE_FACTOR
+
     @staticmethod
     def area_radius(h_apex, b_slope: float, tan_repose: float):
         """Bound (m) on the radius of a collapse area, where ``gen > b``: h_P / (tan theta -
-        |grad b|), inf if the bottom is as steep as the angle of repose."""
-        if b_slope >= tan_repose:
-            return np.full_like(np.asarray(h_apex, dtype=float), np.inf)
-        return np.asarray(h_apex, dtype=float) / (tan_repose - b_slope)
+        |grad b|), inf if the bottom is as steep as the angle of repose (array in, array out;
+        :func:`gib_ros.core.ts_search.area_radius`)."""
+        return ts_search.area_radius(np.atleast_1d(np.asarray(h_apex, dtype=float)),
+                                     float(b_slope), float(tan_repose))
 
     def _reach(self, apexes, b_slope, tan_repose):
-        """Per apex row: the distance (m) beyond which its cone is below the bottom, with a
-        margin for the round-off of a level's potential."""
-        tie = ts_search.level_tolerance(apexes[:, 2])
-        return (self.area_radius(apexes[:, 3] + tie, b_slope, tan_repose) * (1.0 + 1e-6)
-                + self.container.resolution)
+        """Per apex row: the distance (m) beyond which its cone is below the bottom
+        (:func:`gib_ros.core.ts_search.area_reach`)."""
+        return ts_search.area_reach(apexes, float(b_slope), float(tan_repose),
+                                    self.container.resolution)
 
     # -- §III.D ---------------------------------------------------------------------
     def reduce(self, phi: np.ndarray, h: np.ndarray, idx, tan_repose: float, limit=None) -> list:
@@ -435,22 +439,16 @@ class TSCollapse:
         that does not overlap a collapse in progress gets its TS (§III.B) added to
         ``state``. Returns the events of the collapses started."""
         busy = state.busy_area()
-        idx, n_steep = self._search(phi, h, tan_repose, busy)
-        if n_steep == 0:
-            return []
-        # prune only when there are more candidates than a frame judges: judging a few
-        # costs less than pruning them, and the judgement is exact
-        if idx.size > MAX_DECISIONS_PER_FRAME:
-            reach = self.area_radius(h[idx], b_slope, tan_repose)
-            keep = self._within(idx, reach + self.container.resolution, self._steep)
-            idx, reach = idx[keep], reach[keep]
-            if idx.size > MAX_DECISIONS_PER_FRAME and busy is not None:
-                idx = idx[~self._within(idx, reach, busy)]
-        apexes = self._reduce(phi, h, idx, tan_repose, MAX_DECISIONS_PER_FRAME)
+        c = self.container
+        apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
+            phi, h, self._level if b is None else b, self._nb, self._inv_dist, self._rim_mask,
+            self._rim_top, self._no_cells if busy is None else busy, busy is not None,
+            self._steep, self.cells.x, self.cells.y, self._rows, self._cols, self._index,
+            self._x0, self._y0, c.resolution, c.wall_height, float(b_slope), tan_repose,
+            self._steep_limit(tan_repose), MIN_HEIGHT, MIN_APEX_HEIGHT,
+            MAX_DECISIONS_PER_FRAME, MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)
         if apexes.shape[0] == 0:
             return []
-        reach = self._reach(apexes, b_slope, tan_repose)
-        ratios, v_gibs = self._judge(apexes, h, b, reach, tan_repose)
         unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
         if not unstable.any():
             return []
@@ -500,15 +498,3 @@ class TSCollapse:
                     volume=float(np.maximum(delta, 0.0).sum()) * self.container.cell_area,
                     steps=frames, model=self.name))
         return events
-
-    def _within(self, idx, radius, cells_mask):
-        """For candidates ``idx``: does ``cells_mask`` hold a cell within ``radius`` (m) of
-        them? (:func:`gib_ros.core.ts_search.within`.)
-
-        Used twice: a candidate with no steep cell within its area's radius bound has R = 1
-        (module docstring); one with a collapse in progress within it waits (the square
-        holds the disc, so this errs on the side of waiting)."""
-        c = self.container
-        return ts_search.within(idx, np.ascontiguousarray(radius, dtype=float), cells_mask,
-                                self.cells.x, self.cells.y, self._rows, self._cols, c.ny, c.nx,
-                                c.resolution)

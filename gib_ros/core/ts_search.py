@@ -336,3 +336,54 @@ def apply_delta(h, cells, delta):
         else:
             h[i] = max(h[i] + d * scale, 0.0)
     return taken
+
+
+@njit
+def area_radius(h_apex, b_slope, tan_repose):
+    """Bound (m) on the radius of each collapse area, where ``gen > b``: h_P / (tan theta -
+    |grad b|) per apex height h_P (m), inf if the bottom is as steep as the angle of repose."""
+    out = np.empty(h_apex.size)
+    for k in range(h_apex.size):
+        out[k] = np.inf if b_slope >= tan_repose else h_apex[k] / (tan_repose - b_slope)
+    return out
+
+
+@njit
+def area_reach(apexes, b_slope, tan_repose, dx):
+    """Per apex row (x, y, phi, h): the distance (m) beyond which its cone is below the
+    bottom, with a margin for the round-off of a level's potential and one cell."""
+    tie = level_tolerance(apexes[:, 2])
+    reach = area_radius(apexes[:, 3] + tie, b_slope, tan_repose)
+    for k in range(reach.size):
+        reach[k] = reach[k] * (1.0 + 1e-6) + dx
+    return reach
+
+
+@njit
+def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, steep, x, y,
+                   rows, cols, index, x0, y0, dx, wall_height, b_slope, tan_repose,
+                   limit_ratio, min_height, min_apex, decisions, budget, most):
+    """§III.C-E of one frame in one call: the candidates (:func:`steep_and_candidates`;
+    none if no cell is steep), pruned when there are more than ``decisions`` (those with no
+    steep cell within their area's bound plus a cell, then those with a busy cell within
+    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Returns (apex rows
+    (k, 4), their reach (m), R, V_GIB)."""
+    idx, n_steep = steep_and_candidates(phi, h, nb, inv_dist, limit_ratio, min_height,
+                                        min_apex, is_rim, rim_top, busy, steep)
+    if n_steep == 0:
+        idx = idx[:0]
+    ny, nx = index.shape
+    if idx.size > decisions:
+        radius = area_radius(h[idx], b_slope, tan_repose)
+        keep = within(idx, radius + dx, steep, x, y, rows, cols, ny, nx, dx)
+        idx, radius = idx[keep], radius[keep]
+        if idx.size > decisions and has_busy:
+            idx = idx[~within(idx, radius, busy, x, y, rows, cols, ny, nx, dx)]
+    if idx.size == 0:
+        empty = np.zeros((0, 4))
+        return empty, np.zeros(0), np.ones(0), np.zeros(0)
+    apexes = reduce_candidates(phi, h, idx, x, y, tan_repose, decisions, budget, most)
+    reach = area_reach(apexes, b_slope, tan_repose, dx)
+    ratio, v_gib = judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose,
+                         x0, y0, dx)
+    return apexes, reach, ratio, v_gib
