@@ -137,6 +137,11 @@ def short_repr(value, limit: int = 80) -> str:
 # -- step input: plain ValueError ---------------------------------------------------------
 def _components(name: str, value, n: int, what: str) -> tuple:
     """``n`` finite floats from a flat sequence or a numeric array of n elements."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.size == n:
+        out = tuple(value.reshape(-1).tolist())        # the common case, once a frame
+        if all(map(math.isfinite, out)):
+            return out
+        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
     if isinstance(value, np.ndarray):
         if value.size != n or value.dtype.kind not in "fiu":
             raise ValueError(f"{name} must be {what}, got an array {value.dtype} {value.shape}")
@@ -161,9 +166,9 @@ def gravity_vector(g) -> tuple:
 
 
 def _norm(v) -> float:
-    """Euclidean norm of finite components, without overflow or underflow."""
-    m = max(abs(c) for c in v)
-    return 0.0 if m == 0.0 else m * math.sqrt(sum((c / m) ** 2 for c in v))
+    """Euclidean norm of finite components, without overflow or underflow (math.hypot
+    scales them)."""
+    return math.hypot(*v)
 
 
 def orientation_quaternion(q) -> tuple:
