@@ -116,7 +116,7 @@ def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose):
     nbr = cells.stencil[[r[0] for r in rows]]
     courant, threshold, weight, steepest = (np.array([r[k] for r in rows]) for k in range(1, 5))
     moved, changed = slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub,
-                                    FILM_HEIGHT, SETTLE_TOLERANCE * dx)
+                                    FILM_HEIGHT, SETTLE_TOLERANCE * dx, np.flatnonzero(h > 0.0))
     return float(moved), bool(changed)
 
 

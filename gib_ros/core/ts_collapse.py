@@ -236,7 +236,6 @@ class TSCollapse:
         self._rim_mask[cells.rim] = True
         self._no_cells = np.zeros(cells.n, dtype=bool)
         self._level = np.zeros(cells.n)
-        self._steep = np.zeros(cells.n, dtype=bool)
         self._index = np.ascontiguousarray(
             np.where(container.mask, 0, -1).astype(np.int64))
         self._index[cells.rows, cells.cols] = np.arange(cells.n)
@@ -251,13 +250,12 @@ class TSCollapse:
 
     # -- §III.C ---------------------------------------------------------------------
     def _search(self, phi, h, tan_repose, busy):
-        """(candidate cells, number of steep cells) in one compiled pass; ``self._steep``
-        holds the steep cells (module docstring: no steep cell, no under-filled cone)."""
+        """(candidate cells, steep cells) in one compiled pass over the cells holding
+        material (module docstring: no steep cell, no under-filled cone)."""
         return ts_search.steep_and_candidates(
             phi, h, self._nb, self._inv_dist, self._steep_limit(tan_repose), MIN_HEIGHT,
-            MIN_APEX_HEIGHT,
-            self._rim_mask, self._rim_top, self._no_cells if busy is None else busy,
-            self._steep)
+            MIN_APEX_HEIGHT, self._rim_mask, self._rim_top,
+            self._no_cells if busy is None else busy, np.flatnonzero(h > MIN_HEIGHT))
 
     def candidates(self, phi: np.ndarray, h: np.ndarray) -> np.ndarray:
         """Boolean cell vector of vertex candidates, eqs. 2 and 3 (a wall reads as the cell
@@ -443,7 +441,8 @@ class TSCollapse:
         apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
             phi, h, self._level if b is None else b, self._nb, self._inv_dist, self._rim_mask,
             self._rim_top, self._no_cells if busy is None else busy, busy is not None,
-            self._steep, self.cells.x, self.cells.y, self._rows, self._cols, self._index,
+            np.flatnonzero(h > MIN_HEIGHT), self.cells.x, self.cells.y, self._rows, self._cols,
+            self._index,
             self._x0, self._y0, c.resolution, c.wall_height, float(b_slope), tan_repose,
             self._steep_limit(tan_repose), MIN_HEIGHT, MIN_APEX_HEIGHT,
             MAX_DECISIONS_PER_FRAME, MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)

@@ -29,43 +29,43 @@ from .compiled import njit
 
 @njit
 def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_rim, rim_top,
-                         busy, steep):
-    """One pass: ``steep[i]`` (bool, written) is whether cell i holds material (h >
-    ``min_height``) and falls to an 8-neighbour more steeply than ``limit`` (m of drop per
-    cell of distance, ``inv_dist`` (8) the inverse distances in cells); returns the indices
-    of the vertex candidates (eqs. 2 and 3: phi above the mean of its two x neighbours and of
-    its two y neighbours, h > ``min_apex``, a rim cell below ``rim_top`` m, not ``busy``)
-    and the number of steep cells. ``nb`` (n, 8): neighbour indices, a wall the cell itself."""
-    n = h.size
+                         busy, visit):
+    """One pass over the cells ``visit`` (those that hold material; the rest can be neither):
+    returns (the vertex candidates, the steep cells) as cell indices. Steep: holds material
+    (h > ``min_height``) and falls to an 8-neighbour more steeply than ``limit`` (m of drop
+    per cell of distance, ``inv_dist`` (8) the inverse distances in cells). Candidate (eqs. 2
+    and 3): phi above the mean of its two x neighbours and of its two y neighbours, h >
+    ``min_apex``, a rim cell below ``rim_top`` m, not ``busy``. ``nb`` (n, 8): neighbour
+    indices, a wall the cell itself."""
     count = 0
     n_steep = 0
-    cand = np.empty(n, dtype=np.int64)
-    for i in range(n):
+    cand = np.empty(visit.size, dtype=np.int64)
+    steep = np.empty(visit.size, dtype=np.int64)
+    for i in visit:
         p = phi[i]
         worst = -np.inf
         for o in range(8):
             d = (p - phi[nb[i, o]]) * inv_dist[o]
             if d > worst:
                 worst = d
-        s = worst > limit and h[i] > min_height
-        steep[i] = s
-        n_steep += s
+        if worst > limit and h[i] > min_height:
+            steep[n_steep] = i
+            n_steep += 1
         if (h[i] > min_apex and not busy[i]
                 and p > 0.5 * (phi[nb[i, 0]] + phi[nb[i, 1]])
                 and p > 0.5 * (phi[nb[i, 2]] + phi[nb[i, 3]])
                 and (not is_rim[i] or h[i] < rim_top)):
             cand[count] = i
             count += 1
-    return cand[:count], n_steep
+    return cand[:count], steep[:n_steep]
 
 
 @njit
-def within(idx, radius, mask, x, y, rows, cols, ny, nx, dx):
-    """For the cells ``idx``: does ``mask`` (bool cell vector) hold a cell within ``radius``
-    (m, one per entry of idx, may be inf) of it? Exact discs when the pairs are few, else
-    the enclosing squares from one summed-area table, O(1) a candidate (the square holds the
+def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
+    """For the cells ``idx``: is one of the cells ``marked`` (indices) within ``radius`` (m,
+    one per entry of idx, may be inf) of it? Exact discs when the pairs are few, else the
+    enclosing squares from one summed-area table, O(1) a candidate (the square holds the
     disc, so this errs towards True)."""
-    marked = np.flatnonzero(mask)
     out = np.zeros(idx.size, dtype=np.bool_)
     if idx.size * marked.size <= 20_000:
         for a in range(idx.size):
@@ -360,17 +360,18 @@ def area_reach(apexes, b_slope, tan_repose, dx):
 
 
 @njit
-def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, steep, x, y,
+def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, visit, x, y,
                    rows, cols, index, x0, y0, dx, wall_height, b_slope, tan_repose,
                    limit_ratio, min_height, min_apex, decisions, budget, most):
     """§III.C-E of one frame in one call: the candidates (:func:`steep_and_candidates`;
     none if no cell is steep), pruned when there are more than ``decisions`` (those with no
     steep cell within their area's bound plus a cell, then those with a busy cell within
-    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Returns (apex rows
-    (k, 4), their reach (m), R, V_GIB)."""
-    idx, n_steep = steep_and_candidates(phi, h, nb, inv_dist, limit_ratio, min_height,
-                                        min_apex, is_rim, rim_top, busy, steep)
-    if n_steep == 0:
+    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Only the cells
+    ``visit`` (those holding material) are searched. Returns (apex rows (k, 4), their reach
+    (m), R, V_GIB)."""
+    idx, steep = steep_and_candidates(phi, h, nb, inv_dist, limit_ratio, min_height,
+                                      min_apex, is_rim, rim_top, busy, visit)
+    if steep.size == 0:
         idx = idx[:0]
     ny, nx = index.shape
     if idx.size > decisions:
@@ -378,7 +379,8 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, ste
         keep = within(idx, radius + dx, steep, x, y, rows, cols, ny, nx, dx)
         idx, radius = idx[keep], radius[keep]
         if idx.size > decisions and has_busy:
-            idx = idx[~within(idx, radius, busy, x, y, rows, cols, ny, nx, dx)]
+            idx = idx[~within(idx, radius, np.flatnonzero(busy), x, y, rows, cols, ny, nx,
+                              dx)]
     if idx.size == 0:
         empty = np.zeros((0, 4))
         return empty, np.zeros(0), np.ones(0), np.zeros(0)

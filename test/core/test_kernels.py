@@ -62,8 +62,9 @@ def test_within_finds_exactly_the_discs_or_their_squares(seed, k, n_marked):
     radius = rng.uniform(0.0, 0.05, k)
     mask = np.zeros(cells.n, dtype=bool)
     mask[rng.choice(cells.n, min(n_marked, cells.n), replace=False)] = True
-    got = ts_search.within(idx, radius, mask, cells.x, cells.y, cells.rows.astype(np.int64),
-                           cells.cols.astype(np.int64), c.ny, c.nx, c.resolution)
+    got = ts_search.within(idx, radius, np.flatnonzero(mask), cells.x, cells.y,
+                           cells.rows.astype(np.int64), cells.cols.astype(np.int64), c.ny, c.nx,
+                           c.resolution)
     d2 = ((cells.x[idx, None] - cells.x[mask]) ** 2 + (cells.y[idx, None] - cells.y[mask]) ** 2)
     exact = (d2 <= (radius ** 2)[:, None]).any(axis=1)
     if k * int(mask.sum()) <= 20_000:
