@@ -95,9 +95,11 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
 @njit
 def level_tolerance(z) -> float:
     """Heights (m) closer than this count as one level (round-off of the potential)."""
-    if z.size == 0:
-        return 1e-9
-    return 1e-9 * max(1.0, np.max(np.abs(z)))
+    top = 1.0
+    for v in z:
+        if abs(v) > top:
+            top = abs(v)
+    return 1e-9 * top
 
 
 @njit
@@ -122,22 +124,51 @@ def budget_cut(zs, budget, tie, most):
 
 
 @njit
+def _descending(phi, idx):
+    """The cells ``idx`` ordered by phi from high to low, equal ones in their given order
+    (a stable bottom-up merge sort: plain loops compile in a fraction of numpy's sort)."""
+    n = idx.size
+    a = idx.copy()
+    b = np.empty(n, dtype=np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                if i < mid and (j >= hi or phi[a[i]] >= phi[a[j]]):
+                    b[k] = a[i]
+                    i += 1
+                else:
+                    b[k] = a[j]
+                    j += 1
+        a, b = b, a
+        width *= 2
+    return a
+
+
+@njit
 def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
     """Final vertex candidates, highest first (§III.D): rows (x m, y m, phi_apex m, h_apex
     m). Greedy in the paper's order: each kept candidate drops those inside its cone (apex
     at its top, slope tan_repose); level candidates within reach of each other join into one,
     at their centroid. At most ``budget`` candidates (whole levels, :func:`budget_cut`) are
     looked at; after ``limit`` kept ones the search stops at the next level boundary."""
-    z = phi[idx]
-    order = np.argsort(-z, kind="mergesort")
-    zs = z[order]
+    order = _descending(phi, idx)
+    zs = np.empty(idx.size)
+    for k in range(idx.size):
+        zs[k] = phi[order[k]]
     tie = level_tolerance(zs)
     m = budget_cut(zs, budget, tie, most)
-    sel = idx[order[:m]]
     zs = zs[:m]
-    hs = h[sel]
-    xs = x[sel]
-    ys = y[sel]
+    hs = np.empty(m)
+    xs = np.empty(m)
+    ys = np.empty(m)
+    for k in range(m):
+        hs[k] = h[order[k]]
+        xs[k] = x[order[k]]
+        ys[k] = y[order[k]]
     alive = np.ones(m, dtype=np.bool_)
     group = np.zeros(m, dtype=np.bool_)
     stack = np.empty(m, dtype=np.int64)
@@ -360,6 +391,18 @@ def area_reach(apexes, b_slope, tan_repose, dx):
 
 
 @njit
+def _select(values, flags, wanted):
+    """The entries of ``values`` whose flag is ``wanted`` (a loop: compiles fast)."""
+    out = np.empty_like(values)
+    count = 0
+    for k in range(values.size):
+        if flags[k] == wanted:
+            out[count] = values[k]
+            count += 1
+    return out[:count]
+
+
+@njit
 def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, visit, x, y,
                    rows, cols, index, x0, y0, dx, wall_height, b_slope, tan_repose,
                    limit_ratio, min_height, min_apex, decisions, budget, most):
@@ -375,12 +418,21 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, vis
         idx = idx[:0]
     ny, nx = index.shape
     if idx.size > decisions:
-        radius = area_radius(h[idx], b_slope, tan_repose)
+        radius = np.empty(idx.size)
+        for k in range(idx.size):
+            radius[k] = h[idx[k]]
+        radius = area_radius(radius, b_slope, tan_repose)
         keep = within(idx, radius + dx, steep, x, y, rows, cols, ny, nx, dx)
-        idx, radius = idx[keep], radius[keep]
+        idx, radius = _select(idx, keep, True), _select(radius, keep, True)
         if idx.size > decisions and has_busy:
-            idx = idx[~within(idx, radius, np.flatnonzero(busy), x, y, rows, cols, ny, nx,
-                              dx)]
+            owned = np.empty(busy.size, dtype=np.int64)
+            n_owned = 0
+            for i in range(busy.size):
+                if busy[i]:
+                    owned[n_owned] = i
+                    n_owned += 1
+            near = within(idx, radius, owned[:n_owned], x, y, rows, cols, ny, nx, dx)
+            idx = _select(idx, near, False)
     if idx.size == 0:
         empty = np.zeros((0, 4))
         return empty, np.zeros(0), np.ones(0), np.zeros(0)
