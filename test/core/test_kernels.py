@@ -138,3 +138,13 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
             av.step(h_all, 1.0 / 60.0, state=st_all)
         assert np.abs(h_few - h_all).max() <= SETTLE_TOLERANCE * c.resolution
         assert abs(h_few.sum() - h.sum()) <= 1e-12 * h.sum()
+
+
+@SETTINGS
+@given(st.integers(0, 2**31 - 1), st.integers(0, 70), st.integers(1, 5))
+def test_the_candidates_order_is_numpys_stable_descending_sort(seed, n, levels):
+    rng = np.random.default_rng(seed)
+    phi = rng.integers(0, levels, 100).astype(float) * 0.01     # many equal heights
+    idx = rng.choice(100, n, replace=False).astype(np.int64)
+    expected = idx[np.argsort(-phi[idx], kind="stable")]
+    assert np.array_equal(ts_search._descending(phi, idx), expected)
