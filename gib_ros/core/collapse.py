@@ -76,7 +76,9 @@ class FrameContext:
 
     ``b``: bottom elevation of the cells (m, cell vector) or None on a level container;
     ``b_slope``: |grad b| = tan(tilt); ``tan_repose``: tan(angle of repose);
-    ``cell_area``: dx^2 (m^2); ``dt``: the frame's time step (s).
+    ``cell_area``: dx^2 (m^2); ``dt``: the frame's time step (s); ``blocked``: bool cell
+    vector of the cells the tool holds (:mod:`gib_ros.core.tool`), or None: a model moves
+    nothing into or out of them.
     """
 
     b: np.ndarray | None
@@ -84,6 +86,7 @@ class FrameContext:
     tan_repose: float
     cell_area: float
     dt: float
+    blocked: np.ndarray | None = None
 
 
 @dataclass

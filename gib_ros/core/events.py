@@ -1,4 +1,5 @@
-"""What a step reports: collapse events (§III.E), spill events and the step result."""
+"""What a step reports: collapse events (§III.E), spill events, push events (the tool, issue
+11) and the step result."""
 from __future__ import annotations
 
 import math
@@ -56,6 +57,36 @@ class SpillEvent:
                 "kind": self.kind, "total_spilled": float(self.total_spilled)}
 
 
+@dataclass(frozen=True)
+class PushEvent:
+    """A frame in which the tool (:mod:`gib_ros.core.tool`) pushed GIB.
+
+    volume: m^3 the tool carried in this frame (what it pushed over the rim included);
+    spilled: m^3 of it pushed over the rim; x, y: the tool's centre (m, container frame) and
+    z: its lowest edge above the bottom (m) at the end of the frame; yaw_deg: its normal
+    (deg from +x); swept_cells: cells the push visited; model: the scene's collapse model.
+    In its dict apex_height, radius and ratio are None and steps is 1 (the one frame).
+    """
+
+    volume: float
+    spilled: float
+    x: float
+    y: float
+    z: float
+    yaw_deg: float
+    swept_cells: int
+    model: str
+    kind: str = "push"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with the same keys as a CollapseEvent's, plus spilled, z, yaw_deg
+        and swept_cells."""
+        return {"x": float(self.x), "y": float(self.y), "apex_height": None, "radius": None,
+                "ratio": None, "volume": float(self.volume), "steps": 1, "model": self.model,
+                "kind": self.kind, "spilled": float(self.spilled), "z": float(self.z),
+                "yaw_deg": float(self.yaw_deg), "swept_cells": int(self.swept_cells)}
+
+
 @dataclass
 class StepResult:
     """What one :meth:`Simulator.step` did.
@@ -65,7 +96,9 @@ class StepResult:
     this step; moved: whether any height changed; volume: m^3 left in the container;
     idle: the step found nothing to do and skipped the work; slid_volume,
     collapsed_volume and avalanche_volume: m^3 the manipulation TS (§II.B), the collapse
-    model and the avalanche stage moved.
+    model and the avalanche stage moved; pushed_volume: m^3 the tool carried (issue 11,
+    spilled_volume includes what it pushed over the rim) and swept_cells the cells its push
+    visited.
     """
 
     events: list = field(default_factory=list)
@@ -76,3 +109,5 @@ class StepResult:
     slid_volume: float = 0.0
     collapsed_volume: float = 0.0
     avalanche_volume: float = 0.0
+    pushed_volume: float = 0.0
+    swept_cells: int = 0

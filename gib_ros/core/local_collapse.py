@@ -71,7 +71,8 @@ class LocalCollapse:
     def step(self, h: np.ndarray, frame, state=None) -> CollapseOutput:
         """One frame on the cell vector ``h`` (m) in place: ``passes`` sequential passes;
         the cells it changed are reported as one event."""
-        moved, changed = self.relax(h, frame.b, frame.tan_repose, self.passes)
+        moved, changed = self.relax(h, frame.b, frame.tan_repose, self.passes,
+                                    getattr(frame, "blocked", None))
         if moved == 0.0:
             return CollapseOutput()
         moved *= frame.cell_area
@@ -86,8 +87,10 @@ class LocalCollapse:
                              radius=float(np.hypot(xs - x, ys - y).max()), ratio=None,
                              volume=volume, steps=self.passes, model=self.name)
 
-    def relax(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int):
-        """Run ``passes`` sequential passes on the cell vector ``h`` in place.
+    def relax(self, h: np.ndarray, b: np.ndarray | None, tan_repose: float, passes: int,
+              blocked=None):
+        """Run ``passes`` sequential passes on the cell vector ``h`` in place; ``blocked``:
+        bool cell vector of cells that take no part (the tool's), or None.
 
         Returns (moved height m summed over cells, bool cell vector of the changed cells or
         None)."""
@@ -96,9 +99,13 @@ class LocalCollapse:
         flat_b = b.tolist() if b is not None else [0.0] * len(flat_h)
         before = h.copy()
         moved = 0.0
+        table = self._table
+        if blocked is not None and blocked.any():   # a blocked cell is no neighbour, no cell
+            table = [(o, -1 if a >= 0 and blocked[a] else a, -1 if c >= 0 and blocked[c] else c)
+                     for o, a, c in table if not blocked[o]]
         for _ in range(passes):
             pass_moved = 0.0
-            for o, a, c in self._table:
+            for o, a, c in table:
                 ho = flat_h[o]
                 po = ho + flat_b[o]
                 d1 = flat_h[a] + flat_b[a] - po if a >= 0 else -1.0

@@ -54,9 +54,10 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
     return max(0.0, v + a * dt)
 
 
-def slide_stage(scene, state, dt: float) -> float:
+def slide_stage(scene, state, dt: float, blocked=None) -> float:
     """The slide stage of a frame (§II.B): update the sliding speed of ``state`` under its
-    tilt and move the GIB by it; returns the volume moved (m^3). Level: at rest."""
+    tilt and move the GIB by it; returns the volume moved (m^3). Level: at rest.
+    ``blocked``: bool cell vector of cells the tool holds (walls to the slide), or None."""
     o = state.orientation
     if o.b is None:
         state.slide_speed = 0.0
@@ -67,7 +68,7 @@ def slide_stage(scene, state, dt: float) -> float:
         return 0.0
     before = state.h.copy()
     slid = slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up, m.tan_friction,
-                 dt, m.tan_repose) * c.cell_area
+                 dt, m.tan_repose, blocked) * c.cell_area
     if slid > 0.0 and np.array_equal(state.h, before):
         slid = 0.0                               # fluxes below the heights' resolution
     if slid == 0.0:
@@ -76,12 +77,14 @@ def slide_stage(scene, state, dt: float) -> float:
 
 
 def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarray,
-          tan_friction: float, dt: float, tan_repose: float = math.inf) -> float:
+          tan_friction: float, dt: float, tan_repose: float = math.inf, blocked=None) -> float:
     """Apply one frame of the manipulation TS to the cell vector ``h`` (m) in place.
 
     ``b``: bottom elevation of the cells (m); ``cells``: the container's CellVectors;
     ``dx``: cell size (m); ``v``: sliding speed for this frame (m/s); ``up``: unit up vector
-    in the container frame. Returns the volume moved per unit cell area (m, summed).
+    in the container frame; ``blocked``: bool cell vector of cells that are walls for this
+    frame (the tool's, :mod:`gib_ros.core.tool`), or None. Returns the volume moved per unit
+    cell area (m, summed).
     Volume is conserved exactly (a face to a wall passes nothing) and heights stay >= 0
     (the outflow Courant numbers add up to at most 1 per substep).
     """
@@ -98,7 +101,10 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
                                        (cy / n_sub, (1 if d[1] > 0 else -1, 0), d[1])):
         if courant > 0.0:
             dst = cells.neighbour[offset]
-            axes.append((courant, dst, cells.inside[offset], dx * tan_friction * abs(component),
+            to_inside = cells.inside[offset]
+            if blocked is not None:                  # the tool's cells are walls
+                to_inside = to_inside & ~blocked & ~blocked[dst]
+            axes.append((courant, dst, to_inside, dx * tan_friction * abs(component),
                          abs(component) / share, dx * tan_repose * abs(component)))
     moved = 0.0
     n = cells.n

@@ -22,6 +22,7 @@ from .collapse_models import COLLAPSE_MODELS, DEFAULT_COLLAPSE_MODEL
 from .container import Container, regular_polygon
 from .errors import SceneError
 from .material import Material, material_from
+from .tool import TOOL_DEFAULTS, Tool, tool_from
 from .validate import choice, finite_number, mapping, short_repr, vector2
 
 #: Volume (m^3) of a preset initial scene that gives none (0.3 l, about 180 g of fried rice).
@@ -39,6 +40,7 @@ DEFAULTS = {
     "collapse_options": {},
     "avalanche": True,
     "initial": {"preset": "pile", "volume": INITIAL_VOLUME},
+    "tool": dict(TOOL_DEFAULTS),
 }
 
 INITIAL_PRESETS = ("pile", "column", "flat", "spike", "none")
@@ -196,7 +198,9 @@ class Scene:
     ``collapse_options`` holds all of its options (defaults filled in); :attr:`collapse`
     is that model bound to this scene's container. ``avalanche_enabled`` (scene field
     ``avalanche``, default true) adds the avalanche stage after the collapse model
-    (:attr:`avalanche`); false leaves the paper's model on its own.
+    (:attr:`avalanche`); false leaves the paper's model on its own. ``tool``: the
+    cookware's geometry (:class:`gib_ros.core.tool.Tool`, scene field ``tool``, a mapping
+    of shape, width, thickness, radius); its pose is part of the state.
     """
 
     spec: dict
@@ -206,6 +210,7 @@ class Scene:
     initial: np.ndarray = field(repr=False)
     collapse_options: dict = field(default_factory=dict)
     avalanche_enabled: bool = True
+    tool: Tool = field(default_factory=Tool)
 
     @cached_property
     def collapse(self):
@@ -239,10 +244,12 @@ class Scene:
         avalanche = spec["avalanche"]
         if not isinstance(avalanche, (bool, np.bool_)):
             raise SceneError("avalanche", f"must be true or false, got {short_repr(avalanche)}")
+        tool = tool_from(spec["tool"])
         heights = initial_heights(container, spec["initial"], material)
         heights.setflags(write=False)
         return cls(spec=spec, container=container, material=material, collapse_model=model,
-                   initial=heights, collapse_options=options, avalanche_enabled=bool(avalanche))
+                   initial=heights, collapse_options=options, avalanche_enabled=bool(avalanche),
+                   tool=tool)
 
     def to_dict(self) -> dict:
         """The plain data this scene was built from (with defaults filled in)."""

@@ -3,7 +3,9 @@
 A :class:`Simulator` holds a frozen :class:`Scene` (container, material, grid, collapse
 model and its options) and one :class:`gib_ros.core.state.SimState` (everything that
 changes), as MuJoCo keeps mjModel apart from mjData. :meth:`Simulator.step` is one frame of
-:func:`gib_ros.core.step.step` (orient -> slide -> collapse -> pour -> settle; see there).
+:func:`gib_ros.core.step.step` (orient -> tool -> slide -> collapse -> avalanche -> pour ->
+settle; see there); :meth:`Simulator.set_tool_pose` and :meth:`Simulator.lift_tool` move the
+cookware (:mod:`gib_ros.core.tool`).
 The state can be copied and restored (:meth:`snapshot`, :meth:`restore`), and carried to a
 new scene (:meth:`rebuilt`).
 """
@@ -16,6 +18,7 @@ from .gravity import tilt_angle_deg
 from .scene import Scene, validate_heights
 from .state import SimState, carry_state
 from .step import DEFAULT_DT, step
+from .tool import ToolState, pose_from
 
 
 class Simulator:
@@ -61,6 +64,7 @@ class Simulator:
         new = SimState.initial(self.scene)
         if self._state is not None:
             new.orientation = self._state.orientation
+            new.tool = self._state.tool.carried(self.container.cells.n)
         self._set_state(new)
 
     def set_heights(self, heights):
@@ -71,6 +75,7 @@ class Simulator:
         old = self._state
         new = SimState.initial(self.scene, arr)
         new.orientation, new.time, new.frame = old.orientation, old.time, old.frame
+        new.tool = old.tool.carried(self.container.cells.n)
         self._set_state(new)
 
     def rebuilt(self, scene) -> "Simulator":
@@ -135,6 +140,43 @@ class Simulator:
     def frame(self) -> int:
         """Frames stepped."""
         return self._state.frame
+
+    # -- the tool (issue 11, :mod:`gib_ros.core.tool`) ------------------------------------
+    def set_tool_pose(self, x, y, z=0.0, yaw_deg=0.0):
+        """Put the tool (the scene's ``tool``) at x, y (m, container frame, its centre), with
+        its lowest edge z m above the bottom and its normal at yaw_deg from +x; the next
+        step moves it there from where it was, pushing the GIB. ValueError naming the field
+        (``tool.x``, ...) for anything but finite numbers within MAX_TOOL_COORD (nothing
+        changes then)."""
+        self._set_tool(pose_from((x, y, z, yaw_deg)))
+
+    def lift_tool(self):
+        """Take the tool out of the container (its cells are free again at the next step)."""
+        self._set_tool(None)
+
+    def _set_tool(self, pose):
+        ts = self._state.tool
+        if ts is None:                             # a state built without one
+            ts = self._state.tool = ToolState(self.container.cells.n)
+        if pose != ts.pose:
+            ts.pose = pose
+            self._state.settled = False
+
+    @property
+    def tool_pose(self):
+        """The tool's pose (:class:`gib_ros.core.tool.ToolPose`) or None when lifted out."""
+        return self._state.tool.pose
+
+    @property
+    def tool(self):
+        """The tool's geometry (:class:`gib_ros.core.tool.Tool`, from the scene)."""
+        return self.scene.tool
+
+    @property
+    def tool_cells(self) -> np.ndarray:
+        """Bool (rows, cols) grid of the cells the tool held after the last step."""
+        out = np.zeros(self.container.shape, dtype=bool)
+        return self.container.cells.scatter(self._state.tool.blocked, out)
 
     # -- one frame ---------------------------------------------------------------------
     def step(self, gravity=None, dt: float = DEFAULT_DT, orientation=None) -> StepResult:

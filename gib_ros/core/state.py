@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .gravity import LEVEL_GRAVITY, Orientation, orient, unit_gravity
+from .tool import ToolState
 
 
 @dataclass(eq=False)
@@ -28,7 +29,9 @@ class SimState:
     ``frame``: simulated so far; ``settled``: the last frame changed nothing and nothing is
     in progress, so frames are skipped until gravity changes or heights are written;
     ``avalanche``: the avalanche stage's awake cells and thresholds
-    (:class:`gib_ros.core.avalanche.AvalancheState`), None when the scene has no avalanche.
+    (:class:`gib_ros.core.avalanche.AvalancheState`), None when the scene has no avalanche;
+    ``tool``: the tool's pose (None: lifted out), where it was left and the cells it blocks
+    (:class:`gib_ros.core.tool.ToolState`).
     """
 
     h: np.ndarray
@@ -41,6 +44,7 @@ class SimState:
     time: float = 0.0
     frame: int = 0
     settled: bool = False
+    tool: object = None
 
     @classmethod
     def initial(cls, scene, heights=None) -> "SimState":
@@ -53,12 +57,14 @@ class SimState:
                    orientation=orient(unit_gravity(LEVEL_GRAVITY), cells, scene.container.centre),
                    collapse=scene.collapse.new_state(),
                    initial_volume=float(h.sum()) * scene.container.cell_area,
-                   avalanche=None if scene.avalanche is None else scene.avalanche.new_state())
+                   avalanche=None if scene.avalanche is None else scene.avalanche.new_state(),
+                   tool=ToolState(cells.n))
 
     def copy(self) -> "SimState":
         """An independent copy: stepping either one leaves the other as it was."""
         return replace(self, h=self.h.copy(), collapse=self.collapse.copy(),
-                       avalanche=None if self.avalanche is None else self.avalanche.copy())
+                       avalanche=None if self.avalanche is None else self.avalanche.copy(),
+                       tool=None if self.tool is None else self.tool.copy())
 
     def volume(self, container) -> float:
         """GIB volume in the container (m^3), eq. 1."""
@@ -77,7 +83,8 @@ def carry_state(state: SimState, old_scene, new_scene) -> SimState:
     The heights are kept when the grid is the same (size, origin, mask) and the scene's
     initial heights come from the same source (the same preset mapping, file or array);
     then the kept volume becomes the initial volume and nothing counts as spilled. Otherwise
-    the new scene starts from its own initial heights. Gravity is kept either way.
+    the new scene starts from its own initial heights. Gravity and the tool's pose are kept
+    either way (the tool is lowered in again at the next frame).
     """
     a, b = old_scene.container, new_scene.container
     same_grid = (a.nx == b.nx and a.ny == b.ny and np.allclose(a.origin, b.origin)
@@ -85,6 +92,8 @@ def carry_state(state: SimState, old_scene, new_scene) -> SimState:
     keep = same_grid and same_source(old_scene.spec.get("initial"), new_scene.spec.get("initial"))
     fresh = SimState.initial(new_scene, state.heights_grid(a) if keep else None)
     fresh.orientation = orient(state.orientation.gravity, b.cells, b.centre)
+    if state.tool is not None:
+        fresh.tool = state.tool.carried(b.cells.n)
     return fresh
 
 

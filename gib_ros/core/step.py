@@ -5,6 +5,9 @@ on a frozen :class:`gib_ros.core.scene.Scene`:
 
 1. **orient** (§II.B, :func:`gib_ros.core.gravity.orient`): gravity in the container frame
    gives the tilted bottom b;
+   **tool** (§I, §IV "interference with cookwares", :func:`gib_ros.core.tool.tool_stage`):
+   the spatula or ladle moves to its new pose, pushing the GIB ahead of it (what it pushes
+   over the rim is spilled); its cells are blocked for the stages below while it is there;
 2. **slide** (§II.B, :func:`gib_ros.core.manipulation_ts.slide_stage`): the manipulation TS
    moves the GIB over the bottom once the tilt passes the friction angle;
 3. **collapse** (§II.C or §III, the scene's collapse model from
@@ -32,6 +35,7 @@ from .collapse import FrameContext
 from .events import SpillEvent, StepResult
 from .gravity import gravity_from_quaternion, orient, unit_gravity
 from .manipulation_ts import pour_stage, slide_stage
+from .tool import tool_stage
 from .validate import time_step
 
 #: The default frame length (s): 60 frames a second.
@@ -80,6 +84,8 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
         total.slid_volume += res.slid_volume
         total.collapsed_volume += res.collapsed_volume
         total.avalanche_volume += res.avalanche_volume
+        total.pushed_volume += res.pushed_volume
+        total.swept_cells += res.swept_cells
         total.moved = total.moved or res.moved
         if state.settled:
             break
@@ -92,26 +98,37 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
 
 
 def _subframe(scene, state, dt: float) -> StepResult:
-    """Stages 2 to 6 over ``dt`` seconds."""
+    """The tool stage and stages 2 to 6 over ``dt`` seconds."""
     container = scene.container
-    slid = slide_stage(scene, state, dt)                                         # 2. slide
+    tool = tool_stage(scene, state)                                              # tool
+    blocked = tool.blocked
+    slid = slide_stage(scene, state, dt, blocked)                                # 2. slide
     o = state.orientation
     collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
         b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
-        cell_area=container.cell_area, dt=dt), state.collapse)
-    avalanche = avalanche_stage(scene, state, dt, collapse.busy_area)            # 4. avalanche
-    spilled = pour_stage(scene, state)                                           # 5. pour
-    moved = slid + collapse.moved + avalanche
-    state.settled = (moved == 0.0 and spilled == 0.0 and not state.collapse.busy  # 6. settle
-                     and state.slide_speed == 0.0
-                     and (state.avalanche is None or state.avalanche.settled))
+        cell_area=container.cell_area, dt=dt, blocked=blocked), state.collapse)
+    busy = collapse.busy_area
+    if blocked is not None:
+        busy = blocked if busy is None else (busy | blocked)
+    avalanche = avalanche_stage(scene, state, dt, busy)                          # 4. avalanche
+    spilled = pour_stage(scene, state) + tool.spilled                            # 5. pour
+    moved = slid + collapse.moved + avalanche + tool.moved
+    # 6. settle; with the tool in, its cells keep the avalanche's list awake (it waits for
+    # the block to lift): a frame in which the avalanche moved nothing then counts as quiet
+    quiet = (state.avalanche is None or state.avalanche.settled
+             or (blocked is not None and avalanche == 0.0 and not state.collapse.busy))
+    state.settled = (moved == 0.0 and spilled == 0.0 and not state.collapse.busy
+                     and state.slide_speed == 0.0 and quiet)
     events = list(collapse.events)
+    if tool.event is not None:
+        events.append(tool.event)
     if spilled > 0.0:
         events.append(SpillEvent(volume=spilled, total_spilled=state.spilled,
                                  model=scene.collapse_model))
     return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
                       slid_volume=slid, collapsed_volume=collapse.moved,
-                      avalanche_volume=avalanche)
+                      avalanche_volume=avalanche, pushed_volume=tool.moved,
+                      swept_cells=tool.swept_cells)
 
 
 def _tip_out(scene, state) -> StepResult:

@@ -459,7 +459,9 @@ class TSCollapse:
         :class:`gib_ros.core.collapse.FrameContext`; ``state``: the collapses in progress)."""
         b, tan_repose = frame.b, frame.tan_repose
         phi = h if b is None else h + b
-        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, frame.dt, state)
+        blocked = frame.blocked               # the tool's cells: no collapse reaches into them
+        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, frame.dt, state,
+                                       blocked)
         if not state.active:
             return CollapseOutput(events=events)
         if b is None:
@@ -474,6 +476,8 @@ class TSCollapse:
             total += c.per_frame
         state.active = [replace(c, remaining=c.remaining - 1) for c in state.active
                         if c.remaining > 1]
+        if blocked is not None:
+            total[blocked] = 0.0              # one started before the tool came: not there
         moved = apply_surface(h, total) * self.container.cell_area
         return CollapseOutput(moved=moved, events=events, busy_area=state.busy_area())
 
@@ -484,16 +488,20 @@ class TSCollapse:
             return self.steps
         return max(1, int(round(self.steps / (REFERENCE_RATE_HZ * dt))))
 
-    def _start_collapses(self, h, phi, b, b_slope, tan_repose, dt, state) -> list:
+    def _start_collapses(self, h, phi, b, b_slope, tan_repose, dt, state,
+                         blocked=None) -> list:
         """§III.C-E in one frame: find, reduce and judge the candidates; every unstable area
-        that does not overlap a collapse in progress gets its TS (§III.B) added to
-        ``state``. Returns the events of the collapses started."""
+        that does not overlap a collapse in progress (or the tool's cells, ``blocked``)
+        gets its TS (§III.B) added to ``state``. Returns the events of the collapses
+        started."""
         nb = phi[self.cells.stencil]
         steep = self.steep_cells(phi, h, tan_repose, nb)
         if not steep.any():
             return []
         cand = self.candidates(phi, h, nb)
         busy = state.busy_area()
+        if blocked is not None:               # the tool's cells act as a collapse in progress
+            busy = blocked.copy() if busy is None else (busy | blocked)
         if busy is not None:
             cand &= ~busy
         idx = np.nonzero(cand)[0]
