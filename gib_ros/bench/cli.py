@@ -4,6 +4,8 @@
     gib_bench --json          the same (plus idle cost and scaling) as one JSON object on stdout
     gib_bench --node          adds pose-in -> height-field-out latency of the ROS node
                               (1343 vertices)
+    gib_bench --no-table      skips Table I, the idle cost and the scaling (the tool row
+                              still runs)
     gib_bench --chart         adds the speed-against-accuracy chart and the stability map
                               (PNGs in docs/)
     gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a
@@ -17,6 +19,12 @@ in turns of 100 frames, side by side in one process on one core, so machine nois
 both alike. ``active_fraction`` is the share of timed frames in which a collapse moved
 material. The paper's FPS (Core i5-2400, with rendering) is a rough anchor, not a like-for-
 like comparison.
+
+Tool (issue 11, the ``tool`` row): the default skillet gridded to 16,384 vertices, a level
+3e-4 m^3 layer (5.6 mm), the default blade (8 cm x 2 mm, edge on the bottom) dragged to and
+fro along x through the centre at TOOL_SPEED between x = +-TOOL_REACH; every frame pushes.
+``frames_per_s`` counts whole frames (every stage), ``swept_cells_per_frame`` the cells the
+push visited.
 """
 from __future__ import annotations
 
@@ -38,6 +46,10 @@ MODELS = tuple(METHODS)
 RESTART_FRAMES = 600
 TURN_FRAMES = 100
 DT = 1.0 / 60.0
+#: The tool row: vertices of the pan, the blade's speed (m/s) and its turning points (m).
+TOOL_VERTICES = 16384
+TOOL_SPEED = 0.1
+TOOL_REACH = 0.09
 
 
 def resolution_for(vertices: int) -> tuple:
@@ -156,6 +168,37 @@ def scaling(radii=(0.065, 0.13, 0.26, 0.52), resolution=0.01, rounds: int = 6) -
     return rows
 
 
+def tool_push(frames: int = 600, vertices: int = TOOL_VERTICES) -> dict:
+    """Frames/s while the blade pushes a level layer (module docstring, the tool row)."""
+    dx, n = resolution_for(vertices)
+    sim = Simulator({"resolution": dx, "initial": {"preset": "flat", "volume": 3e-4}})
+    x, direction = -TOOL_REACH, 1.0
+
+    def frame():
+        nonlocal x, direction
+        x += direction * TOOL_SPEED * DT
+        if abs(x) > TOOL_REACH:
+            direction = -direction
+        sim.set_tool_pose(x, 0.0)
+        return sim.step(dt=DT)
+
+    for _ in range(60):                                   # warm-up (and the first berm)
+        frame()
+    swept = 0
+    pushed = 0.0
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        res = frame()
+        swept += res.swept_cells
+        pushed += res.pushed_volume
+    seconds = time.perf_counter() - t0
+    return {"vertices": n, "resolution": dx, "frames": frames,
+            "frames_per_s": frames / seconds, "swept_cells_per_frame": swept / frames,
+            "pushed_m3_per_frame": pushed / frames,
+            "volume_drift": (sim.volume + sim.spilled - sim.initial_volume)
+            / sim.initial_volume}
+
+
 def node_latency(samples: int = 400) -> dict:
     """Pose in -> height field out, in one process (the ROS node at 1343 vertices)."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
@@ -264,6 +307,10 @@ def main(argv=None) -> int:
         for row in out["scaling"]:
             log(f"fixed pile, container r = {row['container_radius_m']:.3f} m "
                 f"({row['vertices']} vertices): {row['steps_per_s']:.0f} steps/s")
+    out["tool"] = tool_push(frames=120 if args.quick else 600)
+    t = out["tool"]
+    log(f"tool: blade pushing in a {t['vertices']}-vertex pan: {t['frames_per_s']:.0f} frames/s, "
+        f"{t['swept_cells_per_frame']:.1f} cells swept a frame")
     if args.node:
         out["node"] = node_latency(samples=100 if args.quick else 400)
         n = out["node"]

@@ -17,3 +17,12 @@ def test_gib_bench_json_has_the_table1_rows_and_idle_fraction(capsys):
     assert abs(rows[0]["vertices"] - 317) <= 3
     assert 0.0 < out["idle_fraction"] < 1.0
     assert [s["vertices"] for s in out["scaling"]] == sorted(s["vertices"] for s in out["scaling"])
+
+
+def test_gib_bench_json_has_the_tool_row(capsys):
+    assert cli.main(["--json", "--quick", "--no-table"]) == 0
+    tool = json.loads(capsys.readouterr().out)["tool"]
+    assert abs(tool["vertices"] - cli.TOOL_VERTICES) <= 0.01 * cli.TOOL_VERTICES
+    assert tool["frames_per_s"] > 0.0
+    assert tool["swept_cells_per_frame"] > 0.0 and tool["pushed_m3_per_frame"] > 0.0
+    assert abs(tool["volume_drift"]) < 1e-9
