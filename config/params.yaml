@@ -20,6 +20,12 @@
     material: fried_rice       # preset name in materials.yaml
     collapse_model: ts         # ts (paper section III) | local (section II.C)
     initial_heights: ""        # .npy (rows, cols) heights in m; "" = default skillet of fried rice
+    tool:                      # the cookware on tool/pose (container frame)
+      shape: blade             # blade (a spatula) | disc (a ladle's back)
+      width: 0.08              # m, blade along its edge                     [0.002, 1]
+      thickness: 0.002         # m, blade                                    [0.0005, 0.1]
+      radius: 0.04             # m, disc                                     [0.002, 0.5]
+      timeout_s: 0.5           # no tool/pose for this long lifts it out, s  [0.01, 3600]
 
 /**/wiimote_bridge:
   ros__parameters:
@@ -27,6 +33,7 @@
     rate_hz: 30.0              # container/pose per second                   [0.5, 1000]
     max_tilt_deg: 60.0         # clamp of the total tilt, deg                [0, 90]
     frame_id: world            # header.frame_id of container/pose
+    tool_frame_id: container   # header.frame_id of tool/pose (the simulator's frame_id)
     line_period_s: 0.1         # stdin: one data line per this many s        [0, 3600]
     imu:
       lowpass_alpha: 0.3       # weight of a new accepted reading (1 = no filter) [0.001, 1]

@@ -13,6 +13,7 @@ origin_y + row * resolution), NaN outside the container. This is not grid_map's 
 (grid_map's row index runs along -x): a grid_map consumer must transpose and flip.
 """
 import json
+import math
 
 import numpy as np
 
@@ -52,6 +53,36 @@ def pose_stamped(q, stamp=None, frame_id='world'):
     o = msg.pose.orientation
     o.x, o.y, o.z, o.w = (float(c) for c in q)
     return msg
+
+
+def tool_pose_stamped(x, y, z, yaw_deg, stamp=None, frame_id='container'):
+    """geometry_msgs/PoseStamped of a tool pose (issue 11): position x, y, z (m, container
+    frame; z the tool's lowest edge above the bottom), orientation the yaw (deg, about z)."""
+    from geometry_msgs.msg import PoseStamped
+    msg = PoseStamped()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    p = msg.pose.position
+    p.x, p.y, p.z = float(x), float(y), float(z)
+    half = math.radians(float(yaw_deg)) / 2.0
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = 0.0, 0.0, math.sin(half), math.cos(half)
+    return msg
+
+
+def tool_pose_from_msg(msg):
+    """(x, y, z in m, yaw in deg) of a tool/pose PoseStamped: the position, and the yaw of
+    its orientation about the container's z (its roll and pitch are not used: the blade
+    stands upright on its edge). ValueError for a non-finite number or a zero quaternion."""
+    p, q = msg.pose.position, msg.pose.orientation
+    values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError('non-finite position or orientation %r' % (values,))
+    if q.x == q.y == q.z == q.w == 0.0:
+        raise ValueError('zero quaternion')
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return float(p.x), float(p.y), float(p.z), math.degrees(yaw)
 
 
 def image_to_heights(msg):
@@ -104,8 +135,9 @@ def _plain(v):
 
 
 def collapse_event_dict(event, event_id, stamp_s):
-    """gib/collapse_events payload for a core event (CollapseEvent or SpillEvent: the core
-    owns each kind's fields; this adds the node's id and stamp)."""
+    """gib/collapse_events payload for a core event (CollapseEvent, SpillEvent or PushEvent,
+    ``kind`` collapse, spill or push: the core owns each kind's fields; this adds the node's
+    id and stamp)."""
     d = {k: _plain(v) for k, v in event.to_dict().items()}
     d.setdefault('kind', 'collapse')
     d['id'] = int(event_id)

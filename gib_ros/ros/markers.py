@@ -20,14 +20,23 @@ Two markers, with stable namespaces and ids so that RViz replaces them in place:
 * ``gib/rim`` id 0, LINE_STRIP: the container's rim, the polygon at the wall height, closed
   (the first vertex repeated at the end).
 
-Both are in ``frame_id`` (the container frame of gib/height_field, z along the walls) with
-an identity pose. Every float field is given a Python float: in these rosidl wheels an int
-in a float64 field serializes as a denormal.
+* ``gib/tool`` id 0 (only when the node has a tool): the cookware (issue 11), a CUBE for a
+  blade (thickness x width, standing from its lowest edge up to the wall height) or a thin
+  CYLINDER for a disc, at the tool's pose; DELETE once it is lifted out.
+
+All are in ``frame_id`` (the container frame of gib/height_field, z along the walls) with
+an identity pose (the tool: its own). Every float field is given a Python float: in these
+rosidl wheels an int in a float64 field serializes as a denormal.
 """
 import numpy as np
 
 NS_SURFACE = 'gib/surface'
 NS_RIM = 'gib/rim'
+NS_TOOL = 'gib/tool'
+#: RGBA of the tool (brushed steel).
+TOOL_COLOR = (0.62, 0.64, 0.68, 0.9)
+#: Thickness (m) of the disc drawn for a ladle's back.
+DISC_MARKER_THICKNESS = 0.004
 MARKER_ID = 0
 #: Line width of the rim, m.
 RIM_LINE_WIDTH = 0.003
@@ -210,15 +219,50 @@ def rim_marker(polygon, wall_height, *, frame_id='container', stamp=None):
     return m
 
 
+def tool_marker(tool, pose, wall_height, *, frame_id='container', stamp=None):
+    """visualization_msgs/Marker ``gib/tool``: ``tool`` a gib_ros.core.tool.Tool (shape,
+    width, thickness, radius in m), ``pose`` its ToolPose (x, y, z in m, yaw_deg) or None
+    (lifted out: action DELETE). A blade is a CUBE from its lowest edge z up to the wall
+    height (at least a centimetre tall), a disc a CYLINDER DISC_MARKER_THICKNESS thick."""
+    import math
+    from visualization_msgs.msg import Marker
+    m = Marker()
+    _header(m, frame_id, stamp)
+    m.ns, m.id = NS_TOOL, MARKER_ID
+    if pose is None:
+        m.action = Marker.DELETE
+        return m
+    m.action = Marker.ADD
+    z0 = max(float(pose.z), 0.0)
+    if tool.shape == 'disc':
+        m.type = Marker.CYLINDER
+        m.scale.x = m.scale.y = 2.0 * float(tool.radius)
+        m.scale.z = float(DISC_MARKER_THICKNESS)
+    else:
+        m.type = Marker.CUBE
+        m.scale.x, m.scale.y = float(tool.thickness), float(tool.width)
+        m.scale.z = max(float(wall_height) - z0, 0.01)
+    p = m.pose.position
+    p.x, p.y, p.z = float(pose.x), float(pose.y), z0 + 0.5 * float(m.scale.z)
+    half = math.radians(float(pose.yaw_deg)) / 2.0
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = 0.0, 0.0, math.sin(half), math.cos(half)
+    m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in TOOL_COLOR)
+    return m
+
+
 def marker_array(heights, origin, resolution, polygon, wall_height, *, mask=None,
-                 frame_id='container', stamp=None):
+                 frame_id='container', stamp=None, tool=None):
     """visualization_msgs/MarkerArray [surface, rim] of one height field (see the module
-    docstring); published on gib/markers."""
+    docstring), and the tool when ``tool`` = (Tool, ToolPose or None) is given; published
+    on gib/markers."""
     from visualization_msgs.msg import MarkerArray
-    return MarkerArray(markers=[
-        surface_marker(heights, origin, resolution, wall_height, mask=mask,
-                       frame_id=frame_id, stamp=stamp),
-        rim_marker(polygon, wall_height, frame_id=frame_id, stamp=stamp)])
+    out = [surface_marker(heights, origin, resolution, wall_height, mask=mask,
+                          frame_id=frame_id, stamp=stamp),
+           rim_marker(polygon, wall_height, frame_id=frame_id, stamp=stamp)]
+    if tool is not None:
+        out.append(tool_marker(tool[0], tool[1], wall_height, frame_id=frame_id, stamp=stamp))
+    return MarkerArray(markers=out)
 
 
 def marker_array_from_grid_info(heights, info, *, stamp=None):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from gib_ros.core.gravity import STANDARD_GRAVITY
 from gib_ros.core.scene import COLLAPSE_MODELS, DEFAULTS
+from gib_ros.core.tool import TOOL_RANGES, TOOL_SHAPES
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,7 @@ class Spec:
 # Default vertices: used only when container.shape is 'polygon' (a 24 cm square pan).
 _SQUARE = [-0.12, -0.12, 0.12, -0.12, 0.12, 0.12, -0.12, 0.12]
 _CONTAINER = DEFAULTS['container']
+_TOOL = DEFAULTS['tool']
 
 SIMULATOR_PARAMS = (
     Spec('rate_hz', 60.0, 'Simulation steps per second (dt = 1 / rate_hz).',
@@ -64,6 +66,16 @@ SIMULATOR_PARAMS = (
     Spec('initial_heights', '', "Path of a .npy float array (rows, cols) of heights in m "
          "(rows along y, row 0 = smallest y), or '' for the default scene (a skillet of "
          "fried rice)."),
+    Spec('tool.shape', _TOOL['shape'], "The cookware driven by tool/pose: 'blade' (a "
+         "spatula, tool.width x tool.thickness, upright on its lowest edge) or 'disc' (a "
+         "ladle's back, tool.radius).", choices=TOOL_SHAPES),
+    Spec('tool.width', float(_TOOL['width']), 'Blade width along its edge, m.',
+         range=TOOL_RANGES['width']),
+    Spec('tool.thickness', float(_TOOL['thickness']), 'Blade thickness, m (drawn at least '
+         'a cell thick).', range=TOOL_RANGES['thickness']),
+    Spec('tool.radius', float(_TOOL['radius']), 'Disc radius, m.', range=TOOL_RANGES['radius']),
+    Spec('tool.timeout_s', 0.5, 'With no tool/pose for this long the tool is lifted out of '
+         'the container, s.', range=(0.01, 3600.0), scene=False),
 )
 SPECS = {s.name: s for s in SIMULATOR_PARAMS}
 
@@ -136,7 +148,10 @@ def scene_dict(values):
          'wall_height': float(values['container.wall_height']),
          'resolution': 'auto' if values.get('resolution_auto') else float(values['resolution']),
          'material': values['material'],
-         'collapse_model': values['collapse_model']}
+         'collapse_model': values['collapse_model'],
+         'tool': {'shape': values['tool.shape'], 'width': float(values['tool.width']),
+                  'thickness': float(values['tool.thickness']),
+                  'radius': float(values['tool.radius'])}}
     if values.get('initial_heights'):
         d['initial'] = str(Path(values['initial_heights']).expanduser())
     return d
@@ -160,13 +175,15 @@ def param_for_field(field):
 
 BRIDGE_PARAMS = (
     Spec('source', 'stdin', "Where tilts come from: 'stdin' (lines of 'roll pitch' in deg or "
-         "'ax ay az') or 'imu' (sensor_msgs/Imu on imu/data).", choices=('stdin', 'imu'),
-         read_only=True),
+         "'ax ay az', and 'tool x y [z [yaw]]' for tool/pose) or 'imu' (sensor_msgs/Imu on "
+         "imu/data).", choices=('stdin', 'imu'), read_only=True),
     Spec('rate_hz', 30.0, 'container/pose messages per second.', range=(0.5, 1000.0)),
     Spec('max_tilt_deg', 60.0, 'Largest tilt published (angle between the container normal '
          'and the vertical); larger ones are clamped keeping their direction.',
          range=(0.0, 90.0)),
     Spec('frame_id', 'world', 'header.frame_id of container/pose (the z-up world frame).'),
+    Spec('tool_frame_id', 'container', "header.frame_id of tool/pose: the simulator's "
+         "frame_id (the container frame), which it requires."),
     Spec('line_period_s', 0.1, 'stdin pace: after each data line wait this long before '
          'reading the next, so a piped file plays back in time.', range=(0.0, 3600.0)),
     Spec('imu.lowpass_alpha', 0.3, 'Low-pass weight of a new accepted Imu reading '

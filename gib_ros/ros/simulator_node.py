@@ -7,15 +7,23 @@ absolute ``/diagnostics``):
   world (best-effort, depth 10; matches reliable publishers too). Level until the first one;
   a NaN or zero quaternion is skipped with a throttled warning. Taken while paused too: the
   next step uses the latest one.
+* sub ``tool/pose`` geometry_msgs/PoseStamped (best-effort, depth 10): the cookware (issue
+  11, gib_ros.core.tool; its geometry in the ``tool.*`` parameters) in the container frame:
+  position x, y of its centre and z of its lowest edge (m), the yaw of the orientation its
+  normal. A pose whose header.frame_id is not the node's ``frame_id`` (an empty one too), or
+  with a non-finite number, is skipped with a throttled warning. With no pose for
+  ``tool.timeout_s`` the tool is lifted out. Its pushes are events of kind ``push``.
 * pub ``gib/height_field`` sensor_msgs/Image 32FC1 (reliable, keep_last 5): published after a
   step that moved material or followed a new pose, after every ``gib/step``, a reset or a
   scene change, and at least every ``keepalive_s``. Its stamp is the time of the step it
   shows (a keep-alive while paused repeats the last one).
 * pub ``gib/markers`` visualization_msgs/MarkerArray (reliable, transient_local, keep_last 1):
-  the surface and the rim (:mod:`gib_ros.ros.markers`) when the field changed, at most
-  ``marker_rate_hz`` times a second, stamped like the field they show.
+  the surface, the rim and the tool (:mod:`gib_ros.ros.markers`) when the field changed, at
+  most ``marker_rate_hz`` times a second, stamped like the field they show.
 * pub ``gib/grid_info`` std_msgs/String JSON (reliable, transient_local, keep_last 1).
-* pub ``gib/collapse_events`` std_msgs/String JSON, one per event (reliable, keep_last 200).
+* pub ``gib/collapse_events`` std_msgs/String JSON, one per event (reliable, keep_last 200):
+  kinds collapse, spill and push (a frame in which the tool moved material: volume, spilled,
+  the tool's x, y, z, yaw_deg).
 * pub ``/diagnostics`` diagnostic_msgs/DiagnosticArray at 1 Hz (reliable, keep_last 10): one
   status named after the node (:mod:`gib_ros.ros.diagnostics`).
 * srv ``gib/reset`` std_srvs/Trigger: back to the initial heights.
@@ -113,6 +121,9 @@ class GibSimulatorNode(Node):
         self._stats.set_paused(self._paused, time.monotonic())
         self.steps = 0                 # steps run since start (for tests and the bench)
         self.bad_poses = 0             # poses skipped (NaN or zero quaternion)
+        self.bad_tool_poses = 0        # tool/pose messages skipped (frame, NaN, range)
+        self._tool_seen = None         # monotonic time of the last tool/pose taken
+        self._tool_shown = False       # gib/markers carries the tool (ADD or DELETE)
         self.last_result = None
 
         self._field_pub = self.create_publisher(Image, 'gib/height_field', QOS_FIELD)
@@ -123,6 +134,8 @@ class GibSimulatorNode(Node):
                                                QOS_DIAGNOSTICS)
         self._pose_sub = self.create_subscription(PoseStamped, 'container/pose',
                                                   self._on_pose, QOS_POSE)
+        self._tool_sub = self.create_subscription(PoseStamped, 'tool/pose',
+                                                  self._on_tool_pose, QOS_POSE)
         self._reset_srv = self.create_service(Trigger, 'gib/reset', self._on_reset)
         self._pause_srv = self.create_service(SetBool, 'gib/pause', self._on_pause)
         self._step_srv = self.create_service(Trigger, 'gib/step', self._on_step)
@@ -181,6 +194,8 @@ class GibSimulatorNode(Node):
         """Run one simulation step now and publish what it produced (the height field always
         if ``publish``); returns the StepResult."""
         with self._lock:
+            if self._tool_seen is not None:
+                self._lift_tool_if_stale()
             t0 = time.perf_counter()
             res = self._sim.step(gravity=self._gravity, dt=1.0 / self._values['rate_hz'])
             took = time.perf_counter() - t0
@@ -200,6 +215,15 @@ class GibSimulatorNode(Node):
             if publish or res.moved or self._pose_changed or self._keepalive_due(now):
                 self._publish_field(now, now)
             return res
+
+    def _lift_tool_if_stale(self):
+        """No tool/pose for tool.timeout_s: take the tool out (under the lock)."""
+        quiet = time.monotonic() - self._tool_seen
+        if quiet > self._values['tool.timeout_s']:
+            self._sim.lift_tool()
+            self._tool_seen = None
+            self._markers_due = True
+            self.get_logger().info('tool lifted out: no tool/pose for %.2f s' % quiet)
 
     def _keepalive_due(self, now):
         return (self._last_field_ns is None
@@ -236,10 +260,11 @@ class GibSimulatorNode(Node):
         sends)."""
         with self._lock:
             c = self._sim.container
+            tool = (self._sim.tool, self._sim.tool_pose) if self._tool_shown else None
             return markers.marker_array(convert.height_field_array(self._sim), c.origin,
                                         c.resolution, c.vertices, c.wall_height, mask=c.mask,
                                         frame_id=self._values['frame_id'],
-                                        stamp=self._field_stamp.to_msg())
+                                        stamp=self._field_stamp.to_msg(), tool=tool)
 
     def publish_markers_if_due(self):
         """gib/markers, if the field changed since it was last published (the marker
@@ -299,6 +324,26 @@ class GibSimulatorNode(Node):
                 self._pose_changed = True
         if self._values['step_on_pose'] and not self._paused:
             self.step_once()
+
+    def _on_tool_pose(self, msg):
+        frame = msg.header.frame_id
+        try:
+            if frame != self._values['frame_id']:
+                raise ValueError('frame_id %r is not the container frame %r'
+                                 % (frame, self._values['frame_id']))
+            pose = convert.tool_pose_from_msg(msg)
+            with self._lock:
+                before = self._sim.tool_pose
+                self._sim.set_tool_pose(*pose)      # the core's check (finite, in range)
+                self._tool_seen = time.monotonic()
+                self._tool_shown = True
+                if self._sim.tool_pose != before:
+                    self._markers_due = True
+        except ValueError as exc:
+            with self._lock:
+                self.bad_tool_poses += 1
+            self.get_logger().warning('skipping tool/pose: %s' % exc,
+                                      throttle_duration_sec=2.0)
 
     def _on_reset(self, request, response):
         with self._lock:

@@ -17,6 +17,12 @@ so a reading's direction is the tilt: the bridge publishes an orientation with
   sqrt(ax^2 + az^2)) (elevation of +y). They are not REP 103 angles: wiiuse's roll about the
   Wiimote's long axis raises its x side, which is a negative REP 103 pitch.
 
+* stdin ``tool x y [z [yaw]]`` (m, m, m, deg; z and yaw default to 0) puts the tool (issue
+  11, :mod:`gib_ros.core.tool`) at x, y in the container frame, its lowest edge z above the
+  bottom, its normal yaw degrees from +x; ``tool off`` takes it out (the bridge stops
+  publishing tool/pose and the simulator lifts it after its ``tool.timeout_s``). A script
+  can so tilt and push together. The numbers are checked as the core checks a tool pose.
+
 Yaw is not observable; the published orientation is the core's yaw-free
 :func:`~gib_ros.core.gravity.quaternion_from_gravity`, the total tilt clamped with
 :func:`~gib_ros.core.gravity.clamp_tilt`.
@@ -28,6 +34,7 @@ from dataclasses import dataclass
 
 from gib_ros.core.gravity import (STANDARD_GRAVITY, gravity_from_quaternion,
                                   quaternion_from_tilt, unit_direction)
+from gib_ros.core.tool import tool_pose
 
 _SEP = re.compile(r'[\s,;]+')
 
@@ -49,13 +56,36 @@ class TiltLine:
         return -unit_direction(self.values)
 
 
+@dataclass(frozen=True)
+class ToolLine:
+    """A parsed ``tool`` line: ``pose`` a :class:`gib_ros.core.tool.ToolPose` (x, y, z in m,
+    yaw_deg in deg), or None for ``tool off``."""
+
+    pose: object
+    kind: str = 'tool'
+
+
+def _parse_tool(fields, text):
+    if len(fields) == 1 and fields[0].lower() == 'off':
+        return ToolLine(None)
+    if not 2 <= len(fields) <= 4:
+        raise ValueError("a tool line is 'tool x y [z [yaw]]' (m, m, m, deg) or 'tool off', "
+                         "got %r" % _short(text))
+    try:
+        nums = [float(f) for f in fields]
+    except ValueError:
+        raise ValueError('not a number in %r' % _short(text)) from None
+    return ToolLine(tool_pose(*nums))       # the core's check: finite, within range
+
+
 def parse_tilt_line(line):
     """Parse one stdin line (str, or bytes decoded as UTF-8 with bad bytes replaced).
 
     Returns None for a blank line or a comment (``#`` to end of line is ignored), a
     :class:`TiltLine` for two numbers (roll, pitch in degrees) or three numbers (an
-    accelerometer reading, any unit, only its direction counts). Numbers may be separated by
-    spaces, commas or semicolons. Raises ValueError with the reason for anything else.
+    accelerometer reading, any unit, only its direction counts), a :class:`ToolLine` for
+    ``tool x y [z [yaw]]`` or ``tool off``. Numbers may be separated by spaces, commas or
+    semicolons. Raises ValueError with the reason for anything else.
     """
     if isinstance(line, (bytes, bytearray)):
         if len(line) > MAX_LINE_BYTES:
@@ -65,6 +95,8 @@ def parse_tilt_line(line):
     if not text:
         return None
     fields = [f for f in _SEP.split(text) if f]
+    if fields[0].lower() == 'tool':
+        return _parse_tool(fields[1:], text)
     try:
         nums = tuple(float(f) for f in fields)
     except ValueError:
@@ -85,8 +117,9 @@ def parse_tilt_line(line):
 
 
 def count_tilt_lines(text):
-    """How many lines of ``text`` are tilts (:func:`parse_tilt_line` gives a TiltLine; blank,
-    comment and bad lines do not count)."""
+    """How many lines of ``text`` are data lines, each taking one line period (tilts and tool
+    lines: :func:`parse_tilt_line` gives a TiltLine or a ToolLine; blank, comment and bad
+    lines do not count)."""
     n = 0
     for line in text.splitlines():
         try:

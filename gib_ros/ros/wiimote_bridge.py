@@ -6,7 +6,9 @@ from a Wiimote's sensor_msgs/Imu (as joystick_drivers/wiimote ``wiimote_node`` p
   skipped; a bad line (not numbers, invalid UTF-8, too long, anything that fails) is logged
   with its number (throttled) and skipped, and reading goes on. stdin is read as bytes from
   its file descriptor. Lines are consumed at one per ``line_period_s``; at end of input the
-  last pose keeps being published.
+  last pose keeps being published. A line ``tool x y [z [yaw]]`` (m, m, m, deg) puts the
+  tool there: from then on ``tool/pose`` (frame ``tool_frame_id``, the container frame) is
+  published at ``rate_hz`` too, until ``tool off``.
 * ``source: imu`` - subscribes ``imu/data``: linear_acceleration in m/s^2 including gravity
   (flat at rest z ~ +9.81), orientation ignored (the driver does not estimate it). Shaking
   (|a| off 1 g by more than ``imu.tolerance``) is rejected; the direction is low-pass
@@ -75,7 +77,9 @@ class WiimoteBridgeNode(Node):
         self._accepted = 0          # input lines / Imu readings used
         self._bad_inputs = 0        # lines / readings skipped
         self.end_of_input = False   # stdin source: the stream ended
+        self._tool = None           # the last tool line's pose (None: not publishing)
         self._pub = self.create_publisher(PoseStamped, 'container/pose', QOS_POSE)
+        self._tool_pub = self.create_publisher(PoseStamped, 'tool/pose', QOS_POSE)
         self._timer = self.create_timer(1.0 / v['rate_hz'], self.publish_pose)
         self.filter = None
         self.get_logger().info('wiimote_bridge: source %s, %.0f Hz, max tilt %.0f deg'
@@ -123,11 +127,34 @@ class WiimoteBridgeNode(Node):
         return convert.pose_stamped(quaternion_from_gravity(self.gravity),
                                     self.get_clock().now().to_msg(), self._values['frame_id'])
 
+    @property
+    def tool(self):
+        """The tool pose published on tool/pose (gib_ros.core.tool.ToolPose), or None."""
+        with self._lock:
+            return self._tool
+
+    def tool_message(self):
+        """The tool/pose message for the current tool pose, or None when there is none."""
+        t = self.tool
+        if t is None:
+            return None
+        return convert.tool_pose_stamped(t.x, t.y, t.z, t.yaw_deg,
+                                         self.get_clock().now().to_msg(),
+                                         self._values['tool_frame_id'])
+
     def publish_pose(self):
         self._pub.publish(self.pose_message())
+        tool = self.tool_message()
+        if tool is not None:
+            self._tool_pub.publish(tool)
 
     # --- stdin -----------------------------------------------------------------------------
     def _on_line(self, parsed):
+        if parsed.kind == 'tool':
+            with self._lock:
+                self._tool = parsed.pose
+                self._accepted += 1
+            return
         self._accept(parsed.gravity())
 
     def _on_bad_line(self, lineno, reason):
