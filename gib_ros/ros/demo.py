@@ -10,6 +10,10 @@ The two nodes never outlive the demo: however it ends (done, a timeout, an excep
 Ctrl-C, SIGTERM) it stops them (SIGINT, then SIGKILL if they outlive their own bound on
 their teardown), and on Linux they get SIGTERM from the kernel if the demo itself is killed
 outright.
+
+``--spatula`` plays config/spatula_script.txt instead (issue 11): the spatula pushes the rice
+of the level skillet to one side in three passes (``tool x y [z [yaw]]`` lines on
+``tool/pose``), is taken out, and the pan is tilted; the push events are printed too.
 """
 import argparse
 import contextlib
@@ -63,6 +67,11 @@ def save_height_png(heights, info, path, title):
 
 
 def format_event(d, t0):
+    if d.get('kind') == 'push':
+        return ('[%6.2f s] push     #%d  %.2f cm^3 by the tool at (%+.3f, %+.3f) m, edge '
+                '%.1f mm%s' % (d['stamp'] - t0, d['id'], d['volume'] * 1e6, d['x'], d['y'],
+                               d['z'] * 1000, ', %.2f cm^3 over the rim' % (d['spilled'] * 1e6)
+                               if d.get('spilled') else ''))
     if d.get('kind') == 'spill':
         return ('[%6.2f s] spill    #%d  %.2f cm^3 over the rim (total %.2f cm^3)'
                 % (d['stamp'] - t0, d['id'], d['volume'] * 1e6,
@@ -124,6 +133,8 @@ def main(argv=None):
                     '(default ./demo_out)')
     ap.add_argument('--script', default=None, help='tilt script (default: the bundled '
                     'config/tilt_script.txt)')
+    ap.add_argument('--spatula', action='store_true', help='play the bundled '
+                    'config/spatula_script.txt: push the rice to one side, then tilt')
     ap.add_argument('--line-period', type=float, default=0.2,
                     help='seconds per tilt line (default 0.2)')
     ap.add_argument('--settle', type=float, default=2.0,
@@ -135,7 +146,10 @@ def main(argv=None):
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    script = Path(args.script) if args.script else config_path('tilt_script.txt')
+    if args.script and args.spatula:
+        ap.error('give --script or --spatula, not both')
+    script = (Path(args.script) if args.script
+              else config_path('spatula_script.txt' if args.spatula else 'tilt_script.txt'))
     params = config_path('params.yaml')
     text = script.read_text()
     n_lines = count_tilt_lines(text)
@@ -273,6 +287,10 @@ def _watch(args, out, text, n_lines, sim, bridge):
         print('gib_demo: after: %.2f cm^3 in the container (%.2f cm^3 spilled), %d collapse '
               'and %d spill events -> %s'
               % (v1 * 1e6, spilled * 1e6, kinds.count('collapse'), kinds.count('spill'), p))
+        if 'push' in kinds:
+            print('gib_demo: %d push events, %.2f cm^3 carried by the tool'
+                  % (kinds.count('push'), 1e6 * sum(e['volume'] for e in state['events']
+                                                    if e.get('kind') == 'push')))
         return 0
     finally:
         try:

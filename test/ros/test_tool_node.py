@@ -237,3 +237,40 @@ def test_a_script_tilts_and_pushes_through_both_nodes(ros_context, executor, spi
     assert spin_until(executor, lambda: any(e['kind'] == 'push' for e in probe.events))
     s = node.simulator
     assert abs(s.volume + s.spilled - s.initial_volume) / s.initial_volume < 1e-9
+
+
+def test_the_spatula_script_pushes_the_rice_to_one_side_then_tilts():
+    """config/spatula_script.txt replayed on the core as the demo plays it (0.2 s a line at
+    60 Hz): every line parses, the rice ends up on the +x side, volume is exact."""
+    from gib_ros.core.config_files import config_path
+    from gib_ros.core.gravity import LEVEL_GRAVITY
+    text = config_path('spatula_script.txt').read_text()
+    sim = Simulator(Scene.from_dict(params.scene_dict(params.defaults())))
+    X = sim.container.grid_xy()[0]
+
+    def centroid():
+        h = sim.heights
+        return float((h * X).sum() / h.sum())
+
+    assert abs(centroid()) < 1e-9
+    g, pushed, tilted, pushed_x = LEVEL_GRAVITY, 0.0, False, None
+    for raw in text.splitlines():
+        line = tilt.parse_tilt_line(raw)            # a bad line would raise here
+        if line is None:
+            continue
+        if line.kind == 'tool':
+            if line.pose is None:
+                sim.lift_tool()
+                pushed_x = centroid()
+            else:
+                sim.set_tool_pose(line.pose.x, line.pose.y, line.pose.z, line.pose.yaw_deg)
+        else:
+            g = line.gravity()
+            tilted = tilted or g[0] != 0.0
+        for _ in range(12):
+            res = sim.step(gravity=g)
+            pushed += res.pushed_volume
+    assert tilted and pushed > 0.0
+    assert pushed_x > 0.03                          # pushed to the +x side
+    assert centroid() < pushed_x                    # the tilt to -x brought some back
+    assert abs(sim.volume + sim.spilled - sim.initial_volume) / sim.initial_volume < 1e-9
