@@ -55,9 +55,10 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
     return max(0.0, v + a * dt)
 
 
-def slide_stage(scene, state, dt: float) -> float:
+def slide_stage(scene, state, dt: float, blocked=None) -> float:
     """The slide stage of a frame (§II.B): update the sliding speed of ``state`` under its
-    tilt and move the GIB by it; returns the volume moved (m^3). Level: at rest."""
+    tilt and move the GIB by it; returns the volume moved (m^3). Level: at rest.
+    ``blocked``: bool cell vector of cells the tool holds (walls to the slide), or None."""
     o = state.orientation
     if o.b is None:
         state.slide_speed = 0.0
@@ -67,7 +68,7 @@ def slide_stage(scene, state, dt: float) -> float:
     if state.slide_speed <= 0.0:
         return 0.0
     slid, changed = _slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up,
-                           m.tan_friction, dt, m.tan_repose)
+                           m.tan_friction, dt, m.tan_repose, blocked)
     slid = slid * c.cell_area if changed else 0.0   # fluxes below the heights' resolution
     if slid == 0.0:
         state.slide_speed = 0.0                  # jammed against the wall: at rest
@@ -75,12 +76,14 @@ def slide_stage(scene, state, dt: float) -> float:
 
 
 def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarray,
-          tan_friction: float, dt: float, tan_repose: float = math.inf) -> float:
+          tan_friction: float, dt: float, tan_repose: float = math.inf, blocked=None) -> float:
     """Apply one frame of the manipulation TS to the cell vector ``h`` (m) in place.
 
     ``b``: bottom elevation of the cells (m); ``cells``: the container's CellVectors;
     ``dx``: cell size (m); ``v``: sliding speed for this frame (m/s); ``up``: unit up vector
-    in the container frame. Returns the volume moved per unit cell area (m, summed).
+    in the container frame; ``blocked``: bool cell vector of cells that are walls for this
+    frame (the tool's, :mod:`gib_ros.core.tool`), or None. Returns the volume moved per unit
+    cell area (m, summed).
     Volume is conserved exactly (a face to a wall passes nothing) and heights stay >= 0
     (the outflow Courant numbers add up to at most 1 per substep).
 
@@ -94,10 +97,10 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
     a substep, leaning or not; fluxes below SETTLE_TOLERANCE dx stop (the jam and run
     limits halve towards 0: what is left is no grain).
     """
-    return _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose)[0]
+    return _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked)[0]
 
 
-def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose):
+def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
     sin_a = math.hypot(up[0], up[1])
     if v <= 0.0 or sin_a < 1e-12:
@@ -114,6 +117,9 @@ def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose):
             rows.append((axis, courant, dx * tan_friction * abs(component),
                          abs(component) / share, dx * tan_repose * abs(component)))
     nbr = cells.stencil[[r[0] for r in rows]]
+    if blocked is not None:          # the tool's cells are walls: a neighbour reads as itself
+        own = np.arange(cells.n)[None, :]
+        nbr = np.where(blocked[None, :] | blocked[nbr], own, nbr)
     courant, threshold, weight, steepest = (np.array([r[k] for r in rows]) for k in range(1, 5))
     moved, changed = slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub,
                                     FILM_HEIGHT, SETTLE_TOLERANCE * dx, np.flatnonzero(h > 0.0))

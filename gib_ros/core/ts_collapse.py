@@ -400,7 +400,9 @@ class TSCollapse:
         :class:`gib_ros.core.collapse.FrameContext`; ``state``: the collapses in progress)."""
         b, tan_repose = frame.b, frame.tan_repose
         phi = h if b is None else h + b
-        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, frame.dt, state)
+        blocked = frame.blocked               # the tool's cells: no collapse reaches into them
+        events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, frame.dt, state,
+                                       blocked)
         if not state.active:
             return CollapseOutput(events=events)
         if b is None:
@@ -422,6 +424,8 @@ class TSCollapse:
                                 minlength=cells.size)
         state.active = [_ActiveCollapse(c.cells, c.per_frame, c.remaining - 1, c.area)
                         for c in state.active if c.remaining > 1]
+        if blocked is not None:               # one started before the tool came: not there
+            delta = np.where(blocked[cells], 0.0, delta)
         moved = float(ts_search.apply_delta(h, cells, delta)) * self.container.cell_area
         return CollapseOutput(moved=moved, events=events, busy_area=state.busy_area())
 
@@ -432,11 +436,15 @@ class TSCollapse:
             return self.steps
         return max(1, int(round(self.steps / (REFERENCE_RATE_HZ * dt))))
 
-    def _start_collapses(self, h, phi, b, b_slope, tan_repose, dt, state) -> list:
+    def _start_collapses(self, h, phi, b, b_slope, tan_repose, dt, state,
+                         blocked=None) -> list:
         """§III.C-E in one frame: find, reduce and judge the candidates; every unstable area
-        that does not overlap a collapse in progress gets its TS (§III.B) added to
-        ``state``. Returns the events of the collapses started."""
+        that does not overlap a collapse in progress (or the tool's cells, ``blocked``)
+        gets its TS (§III.B) added to ``state``. Returns the events of the collapses
+        started."""
         busy = state.busy_area()
+        if blocked is not None:               # the tool's cells act as a collapse in progress
+            busy = blocked.copy() if busy is None else (busy | blocked)
         c = self.container
         apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
             phi, h, self._level if b is None else b, self._nb, self._inv_dist, self._rim_mask,
