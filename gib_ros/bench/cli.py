@@ -8,6 +8,21 @@
                               (PNGs in docs/)
     gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a
                               temp dir)
+    gib_bench --node          also node_by_size: the same latency at 1343 and 16,384 vertices
+    gib_bench --settle        adds time to settle: the default model against the reference
+                              solver, spike / column / cliff on 64^2, 128^2, 256^2 cells
+                              (--quick: 64^2), with L1 to the analytic equilibrium and the
+                              steepest face (gib_ros.bench.settle_speed)
+    gib_bench --large         adds frames/s and the awake fraction on a 256 x 256 pan while
+                              a heap collapses and slides (gib_ros.bench.large_pan; --quick:
+                              0.5 s instead of 3 s)
+    gib_bench --start         adds start-up: a fresh process from import to the first frame
+                              with numba's cache empty and filled (gib_ros.bench.startup)
+
+``gib_bench --json --no-table --settle --large --start --node`` gives the issue 9 figures
+alone. ``settle`` and ``large`` compile (or load) the kernels first (gib_ros.core.warm_up, as
+the node does before its first pose) and time what follows; ``start`` measures exactly that
+cost, in child processes.
 
 Method (Table I): a round skillet (r = 0.13 m) of fried rice gridded so that it has the
 paper's vertex count, a 5e-4 m^3 heap, and a scripted tilt that swings the skillet past
@@ -156,8 +171,16 @@ def scaling(radii=(0.065, 0.13, 0.26, 0.52), resolution=0.01, rounds: int = 6) -
     return rows
 
 
-def node_latency(samples: int = 400) -> dict:
-    """Pose in -> height field out, in one process (the ROS node at 1343 vertices)."""
+#: Sizes (vertices) of node_by_size; the first is the one the ``node`` figure reports.
+NODE_SIZES = (1343, 16384)
+
+
+def node_latency(samples: int = 400, vertices: int = 1343) -> dict:
+    """Pose in -> height field out, in one process (the ROS node on the default skillet
+    gridded to about ``vertices`` cells, every other parameter at its default; in particular
+    gib/markers at the node's default ``marker_rate_hz`` (gib_ros.ros.params), from its own
+    timer, so a marker build now and then lands inside a sample: it shows in the p99, as in
+    a real node). The row reports the ``marker_rate_hz`` used."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
@@ -168,13 +191,14 @@ def node_latency(samples: int = 400) -> dict:
 
     from gib_ros.ros.simulator_node import QOS_FIELD, QOS_POSE, make_simulator_node
 
-    dx, n = resolution_for(1343)
+    dx, n = resolution_for(vertices)
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
         node = make_simulator_node({"resolution": dx, "step_on_pose": True, "rate_hz": 60.0,
                                     "keepalive_s": 1000.0}, context=context)
         node.pause_timer()        # steps come from the poses only (dt = 1 / 60 s each)
+        marker_rate_hz = node.values["marker_rate_hz"]
         client = rclpy.create_node("gib_bench_client", context=context)
         received = []
         client.create_subscription(Image, "gib/height_field",
@@ -217,7 +241,21 @@ def node_latency(samples: int = 400) -> dict:
     return {"vertices": n, "samples": int(lat.size), "lost": lost,
             "latency_ms_p50": float(np.percentile(lat, 50)),
             "latency_ms_p99": float(np.percentile(lat, 99)),
-            "latency_ms_max": float(lat.max())}
+            "latency_ms_max": float(lat.max()), "marker_rate_hz": marker_rate_hz}
+
+
+def node_by_size(samples: int = 400, sizes=None, log=None) -> list:
+    """node_latency rows at each of ``sizes`` (vertices; default NODE_SIZES)."""
+    rows = []
+    for vertices in NODE_SIZES if sizes is None else sizes:
+        rows.append(node_latency(samples=samples, vertices=vertices))
+        if log:
+            n = rows[-1]
+            log(f"node at {n['vertices']} vertices: pose -> height field "
+                f"p50 {n['latency_ms_p50']:.2f} ms, p99 {n['latency_ms_p99']:.2f} ms "
+                f"({n['samples']} samples, {n['lost']} lost, markers at "
+                f"{n['marker_rate_hz']:g} Hz)")
+    return rows
 
 
 def charts(quick: bool, log=None) -> dict:
@@ -238,6 +276,20 @@ def charts(quick: bool, log=None) -> dict:
     return {"accuracy": accuracy, "stability": stability}
 
 
+def large_grid_figures(args, out: dict, log) -> None:
+    """The figures of issue 9 the flags ask for, into ``out``: ``settle`` (rows),
+    ``large`` and ``start`` (see the modules named in the module docstring)."""
+    if args.settle:
+        from gib_ros.bench.settle_speed import GRIDS, QUICK_GRIDS, settle_rows
+        out["settle"] = settle_rows(QUICK_GRIDS if args.quick else GRIDS, log=log)
+    if args.large:
+        from gib_ros.bench.large_pan import large_pan
+        out["large"] = large_pan(quick=args.quick, log=log)
+    if args.start:
+        from gib_ros.bench.startup import start_times
+        out["start"] = start_times(log=log)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="gib_bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -246,6 +298,12 @@ def main(argv=None) -> int:
                         help="also write docs/speed_vs_accuracy.png and docs/stability_map.png")
     parser.add_argument("--quick", action="store_true", help="fewer frames, for a smoke run")
     parser.add_argument("--no-table", action="store_true", help="skip the Table I timing")
+    parser.add_argument("--settle", action="store_true",
+                        help="also time to settle against the reference (issue 9)")
+    parser.add_argument("--large", action="store_true",
+                        help="also frames/s on a 256 x 256 pan (issue 9)")
+    parser.add_argument("--start", action="store_true",
+                        help="also start-up with an empty and a filled kernel cache (issue 9)")
     args = parser.parse_args(argv)
     log = ((lambda s: print(s, file=sys.stderr, flush=True)) if args.json
            else (lambda s: print(s, flush=True)))
@@ -265,11 +323,9 @@ def main(argv=None) -> int:
             log(f"fixed pile, container r = {row['container_radius_m']:.3f} m "
                 f"({row['vertices']} vertices): {row['steps_per_s']:.0f} steps/s")
     if args.node:
-        out["node"] = node_latency(samples=100 if args.quick else 400)
-        n = out["node"]
-        log(f"node at {n['vertices']} vertices: pose -> height field "
-            f"p50 {n['latency_ms_p50']:.2f} ms, "
-            f"p99 {n['latency_ms_p99']:.2f} ms ({n['samples']} samples, {n['lost']} lost)")
+        out["node_by_size"] = node_by_size(samples=100 if args.quick else 400, log=log)
+        out["node"] = out["node_by_size"][0]
+    large_grid_figures(args, out, log)
     if args.chart:
         out.update(charts(args.quick, log=log))
     if args.json:

@@ -92,39 +92,81 @@ def run_physics(method: str = "default", quick: bool = False, log=None) -> list:
     return rows
 
 
+#: The pan of the equilibrium runs: side (m) and wall height (m); scenes well clear of the walls.
+EQ_PAN_SIDE = 0.3
+EQ_WALL_HEIGHT = 0.2
+EQ_COLUMN_RADIUS = 0.04     # m, the cylinders' radius (height = aspect * radius)
+EQ_CLIFF_HEIGHT = 0.03      # m
+#: The equilibrium scenes (:func:`equilibrium_case`).
+EQ_SCENES = ("cylinder0.3", "cylinder1", "cylinder3", "cliff", "spike")
+
+
+def equilibrium_pan(cells: int) -> dict:
+    """Scene fields of the equilibrium runs' square pan (EQ_PAN_SIDE, EQ_WALL_HEIGHT) gridded
+    ``cells`` x ``cells``."""
+    return scenes.square_pan(EQ_PAN_SIDE, cells, wall_height=EQ_WALL_HEIGHT)
+
+
+def equilibrium_case(name, container, angle_deg):
+    """(``initial`` entry of a scene dict, analytic least-motion equilibrium (ny, nx), m) of
+    equilibrium scene ``name`` on ``container`` at the angle of repose ``angle_deg`` (deg)
+    (:mod:`gib_ros.eval.equilibria`): "cylinder<aspect>" a column of radius
+    EQ_COLUMN_RADIUS and height aspect * radius -> the frustum or cone; "cliff" a layer
+    EQ_CLIFF_HEIGHT thick on the -x half -> the ramp through mid-height; "spike" VOLUME on
+    the centre cell(s) -> the cone."""
+    from ..eval import equilibria as eq
+    if name.startswith("cylinder"):
+        height = float(name[len("cylinder"):]) * EQ_COLUMN_RADIUS
+        return ({"heights": eq.column(container, EQ_COLUMN_RADIUS, height)},
+                eq.cylinder(container, EQ_COLUMN_RADIUS, height, angle_deg))
+    if name == "cliff":
+        return ({"heights": eq.layer(container, EQ_CLIFF_HEIGHT, (1.0, 0.0))},
+                eq.cliff(container, EQ_CLIFF_HEIGHT, angle_deg, (1.0, 0.0)))
+    if name == "spike":
+        return {"preset": "spike", "volume": VOLUME}, eq.cone(container, VOLUME, angle_deg)
+    raise ValueError(f"equilibrium scene: unknown {name!r}; known: {EQ_SCENES}")
+
+
+def equilibrium_measures(h, ref, container) -> dict:
+    """How close settled heights ``h`` (ny, nx, m) are to the equilibrium ``ref``:
+    {"l1": sum |h - ref| / sum ref (L1 / volume), "steepest_deg" (metrics.max_slope_deg, 8
+    neighbours, level), "symmetry" (metrics.symmetry_error)}."""
+    from ..eval.metrics import max_slope_deg, symmetry_error
+    h = np.asarray(h)
+    return {"l1": float(np.abs(h - ref).sum() / ref.sum()),
+            "steepest_deg": max_slope_deg(h, container.mask, container.resolution),
+            "symmetry": symmetry_error(h)}
+
+
+def settle_level(sim, dt: float, max_s: float = 20.0) -> float:
+    """Step ``sim`` level with frames of ``dt`` (s) until it is settled (Simulator.settled)
+    or ``max_s`` simulated seconds passed; returns the simulated seconds."""
+    t = 0.0
+    while t < max_s and not sim.settled:
+        sim.step(dt=dt)
+        t += dt
+    return t
+
+
 def equilibria_rows(grids=(64, 128), dts=(1.0 / 240.0, 1.0 / 30.0), log=None) -> list:
     """The default model against the analytic least-motion equilibria
     (:mod:`gib_ros.eval.equilibria`) on a 0.3 m square pan with 0.2 m walls: cylinders of
     radius 0.04 m and aspect 0.3, 1 and 3, a cliff 0.03 m high, and a 3e-4 m^3 spike, each
     settled at each dt (the spike at 1/60 s). Rows: {"scene", "cells", "dt", "l1" (L1 /
     volume), "settle_s" (simulated), "steepest_deg", "symmetry"}."""
-    from ..eval import equilibria as eq
-    from ..eval.metrics import max_slope_deg, symmetry_error
     angle = Scene.from_dict({}).material.angle_of_repose_deg
-    cases = [(f"cylinder{a:g}", lambda c, a=a: eq.column(c, 0.04, a * 0.04),
-              lambda c, a=a: eq.cylinder(c, 0.04, a * 0.04, angle)) for a in (0.3, 1.0, 3.0)]
-    cases.append(("cliff", lambda c: eq.layer(c, 0.03, (1.0, 0.0)),
-                  lambda c: eq.cliff(c, 0.03, angle, (1.0, 0.0))))
     rows = []
     for n in grids:
-        pan = scenes.square_pan(0.3, n, wall_height=0.2)
+        pan = equilibrium_pan(n)
         c = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
-        runs = [(name, {"heights": start(c)}, end(c), dt) for name, start, end in cases
-                for dt in dts]
-        runs.append(("spike", {"preset": "spike", "volume": VOLUME}, eq.cone(c, VOLUME, angle),
-                     1.0 / 60.0))
+        runs = [(name, *equilibrium_case(name, c, angle), dt) for name in EQ_SCENES
+                if name != "spike" for dt in dts]
+        runs.append(("spike", *equilibrium_case("spike", c, angle), 1.0 / 60.0))
         for name, init, ref, dt in runs:
             sim = Simulator({**pan, "initial": init})
-            t = 0.0
-            while t < 20.0 and not sim.settled:
-                sim.step(dt=dt)
-                t += dt
-            h = np.asarray(sim.heights)
-            rows.append({"scene": name, "cells": n * n, "dt": dt,
-                         "l1": float(np.abs(h - ref).sum() / ref.sum()), "settle_s": t,
-                         "settled": sim.settled,
-                         "steepest_deg": max_slope_deg(h, c.mask, c.resolution),
-                         "symmetry": symmetry_error(h)})
+            t = settle_level(sim, dt)
+            rows.append({"scene": name, "cells": n * n, "dt": dt, "settle_s": t,
+                         "settled": sim.settled, **equilibrium_measures(sim.heights, ref, c)})
             if log:
                 r = rows[-1]
                 log(f"{name:12s} {n}^2 dt {dt:.4f}: L1 {r['l1']:.4f}, settled in "

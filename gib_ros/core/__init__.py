@@ -16,6 +16,8 @@ facade over the two. Where each part of the paper lives:
 * materials: :mod:`gib_ros.core.material`; scenes: :mod:`gib_ros.core.scene`; the state:
   :mod:`gib_ros.core.state`; the frame: :mod:`gib_ros.core.step`; the facade:
   :mod:`gib_ros.core.simulator`
+* the compiled kernels' options: :mod:`gib_ros.core.compiled`; compiling (or loading) them
+  before the first frame: :mod:`gib_ros.core.warmup`
 """
 from .collapse_models import COLLAPSE_MODELS
 from .container import Container, regular_polygon
@@ -28,10 +30,11 @@ from .scene import Scene, validate_heights
 from .simulator import Simulator
 from .state import SimState, carry_state
 from .step import step
+from .warmup import warm_up
 
 __all__ = [
     "COLLAPSE_MODELS", "CollapseEvent", "Container", "Material", "Scene", "SceneError",
     "SimState", "Simulator", "SpillEvent", "StepResult", "carry_state", "gravity_from_quaternion",
     "load_material_presets", "material_from", "quaternion_from_tilt", "regular_polygon", "step",
-    "tilt_angle_deg", "tilt_from_gravity", "unit_gravity", "validate_heights",
+    "tilt_angle_deg", "tilt_from_gravity", "unit_gravity", "validate_heights", "warm_up",
 ]

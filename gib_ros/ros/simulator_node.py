@@ -40,7 +40,7 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
-from gib_ros.core import Scene, SceneError, Simulator, gravity_from_quaternion
+from gib_ros.core import Scene, SceneError, Simulator, gravity_from_quaternion, warm_up
 from gib_ros.core.gravity import LEVEL_GRAVITY
 from gib_ros.eval.auto_resolution import resolve
 
@@ -102,6 +102,12 @@ class GibSimulatorNode(Node):
         except Exception:
             self.destroy_node()
             raise
+        # Compile (or load from numba's cache) every kernel a frame uses before the first
+        # pose can arrive, so the first steps do not stall (once per process).
+        took = warm_up()
+        self.get_logger().info('gib_simulator: kernels ready in %.2f s (%s)'
+                               % (took, 'compiled or loaded from the cache' if took
+                                  else 'already in this process'))
         self._gravity = LEVEL_GRAVITY
         self._pose_changed = True      # publish the first step
         self._last_field_ns = None     # when the height field was last published (node clock)

@@ -1,0 +1,121 @@
+"""Warm-up: have every compiled kernel a frame uses ready before the first real frame.
+
+The core's kernels (:mod:`gib_ros.core.compiled`) are compiled by numba on their first call,
+or loaded from numba's on-disk cache (``cache=True``): a few seconds in a fresh install,
+tens to hundreds of milliseconds with the cache filled. Paid in the first frame, that stalls
+a node's first pose. :func:`warm_up` pays it up front: it steps a tiny scene through the code
+paths of a frame, so that whatever kernels those paths call (today's and any added later) are
+compiled or loaded for the argument types the frames use. It does not list kernels; it
+exercises paths:
+
+* every collapse model of :data:`gib_ros.core.collapse_models.COLLAPSE_MODELS` (the default
+  first), each with the avalanche stage on (the shipped default) and off (the paper's
+  models on their own, §II.C, §III), and each option value of a choice option (e.g. the TS
+  surface 'cone' / 'gaussian', the pace 'seconds' / 'frames');
+* per scene: level frames while a steep pile collapses (§II.C / §III; a TS collapse in
+  progress owns an area, so the avalanche runs with and without a blocked area), a tilt past
+  the friction angle held so that the GIB slides (§II.B, manipulation TS) and pours over the
+  low rim (spilled), a long frame (sub-frames), a step by orientation quaternion, new
+  heights written (the wake of the active region), back to level, and a tip-over.
+
+The scene is a 12 x 12 square pan (5 mm cells) with 1 cm walls; the whole warm-up steps it
+a few hundred frames (tens of milliseconds once the kernels are in memory). A process does it
+once: later calls return at once (``force=True`` runs it again).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from .collapse_models import COLLAPSE_MODELS
+from .gravity import TIPPED_OVER_DEG, gravity_from_quaternion, quaternion_from_tilt
+from .simulator import Simulator
+from .step import DEFAULT_DT, MAX_SUBFRAME_S
+
+#: The warm-up pan: side (m), cells across, wall height (m) and the pile it starts with.
+PAN_SIDE = 0.06
+PAN_CELLS = 12
+PAN_WALL = 0.01
+PILE = {"preset": "pile", "volume": 4e-6, "angle_deg": 80.0}
+#: Frames of each phase (level collapse, held tilt, level again).
+LEVEL_FRAMES = 8
+TILT_FRAMES = 40
+#: How far past the friction angle the held tilt goes (deg).
+TILT_PAST_FRICTION_DEG = 12.0
+
+_done = None            # seconds of the warm-up this process ran, once it has
+
+
+def scene_variants() -> list:
+    """The scene dicts the warm-up steps (module docstring): every registered collapse model
+    (the default first), avalanche on and off, each non-default value of a choice option."""
+    half = PAN_SIDE / 2.0
+    pan = {"container": {"shape": "polygon",
+                         "vertices": [[-half, -half], [half, -half], [half, half],
+                                      [-half, half]]},
+           "resolution": PAN_SIDE / PAN_CELLS, "wall_height": PAN_WALL, "initial": PILE}
+    out = []
+    for name, model in COLLAPSE_MODELS.items():
+        options = [{}] + [{o.name: c} for o in model.OPTIONS for c in o.choices
+                          if c != o.default]
+        for opts in options:
+            for avalanche in (True, False):
+                out.append({**pan, "collapse_model": name, "collapse_options": opts,
+                            "avalanche": avalanche})
+    return out
+
+
+def _tilt(deg: float) -> np.ndarray:
+    """Unit gravity for a tilt of ``deg`` about the y axis (downhill +x)."""
+    return gravity_from_quaternion(*quaternion_from_tilt(0.0, deg))
+
+
+def exercise(sim: Simulator) -> None:
+    """Step ``sim`` through the paths of a frame (module docstring); changes its state."""
+    level = (0.0, 0.0, -1.0)
+    tilt = min(sim.material.friction_angle_deg + TILT_PAST_FRICTION_DEG, TIPPED_OVER_DEG - 1.0)
+    for _ in range(LEVEL_FRAMES):
+        sim.step(gravity=level)                          # collapse (in progress), avalanche
+    for k in range(TILT_FRAMES):                         # ramp and hold: slide, pour
+        sim.step(gravity=_tilt(tilt * min(1.0, (k + 1) / 4.0)))
+    sim.step(dt=3.0 * MAX_SUBFRAME_S)                    # a long frame: sub-frames
+    sim.step(orientation=quaternion_from_tilt(0.5 * tilt, 0.5 * tilt))
+    sim.set_heights(sim.scene.initial)                   # heights written: wake
+    for _ in range(LEVEL_FRAMES):
+        sim.step(gravity=level, dt=DEFAULT_DT)
+    sim.reset()
+    sim.step(gravity=_tilt(TIPPED_OVER_DEG + 1.0))       # tipped over: all pours out
+
+
+def warm_up(force: bool = False) -> float:
+    """Compile (or load from numba's cache) every kernel a frame uses by stepping the tiny
+    scenes of :func:`scene_variants` through :func:`exercise`; returns the wall time it took
+    (s). Once per process: a later call returns 0.0 at once unless ``force``."""
+    global _done
+    if _done is not None and not force:
+        return 0.0
+    t0 = time.perf_counter()
+    for spec in scene_variants():
+        exercise(Simulator(spec))
+    _done = time.perf_counter() - t0
+    return _done
+
+
+def kernel_signatures(prefix: str = "gib_ros.") -> dict:
+    """``{"module.function": number of compiled signatures}`` of every numba kernel found at
+    module level in the loaded modules under ``prefix`` (a diagnostic: which kernels a
+    process has ready, e.g. to check that a frame after :func:`warm_up` compiles nothing)."""
+    from numba.core.dispatcher import Dispatcher
+    out = {}
+    for mod_name, mod in list(sys.modules.items()):
+        if not mod_name.startswith(prefix) or mod is None:
+            continue
+        for attr, obj in list(vars(mod).items()):
+            if isinstance(obj, Dispatcher) and obj.py_func.__module__ == mod_name:
+                out[f"{mod_name}.{attr}"] = len(obj.signatures)
+    return out
+
+
+__all__ = ["exercise", "kernel_signatures", "scene_variants", "warm_up"]
