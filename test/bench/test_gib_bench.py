@@ -1,5 +1,8 @@
 """gib_bench runs and prints the JSON the issues name (a smoke run; speed is not asserted)."""
 import json
+import math
+
+import pytest
 
 from gib_ros.bench import cli
 
@@ -17,3 +20,49 @@ def test_gib_bench_json_has_the_table1_rows_and_idle_fraction(capsys):
     assert abs(rows[0]["vertices"] - 317) <= 3
     assert 0.0 < out["idle_fraction"] < 1.0
     assert [s["vertices"] for s in out["scaling"]] == sorted(s["vertices"] for s in out["scaling"])
+
+
+def test_settle_rows_cover_the_scenes_models_and_quick_grid(capsys):
+    from gib_ros.bench.settle_speed import QUICK_GRIDS, SCENES
+    assert cli.main(["--json", "--quick", "--no-table", "--settle"]) == 0
+    rows = json.loads(capsys.readouterr().out)["settle"]
+    assert {(r["scene"], r["cells"], r["model"]) for r in rows} == {
+        (s, n * n, m) for s in SCENES for n in QUICK_GRIDS for m in ("default", "reference")}
+    for r in rows:
+        assert isinstance(r["frames"], int) and r["frames"] > 0
+        assert r["settled"] is True
+        for key in ("seconds", "steepest_deg", "l1"):
+            assert isinstance(r[key], float) and math.isfinite(r[key]) and r[key] >= 0.0
+        assert 0.0 < r["steepest_deg"] < 90.0 and r["l1"] < 1.0
+
+
+def test_large_pan_figures(monkeypatch, capsys):
+    from gib_ros.bench import large_pan
+    assert large_pan.CELLS ** 2 == 65536
+    monkeypatch.setattr(large_pan, "CELLS", 48)          # the keys, not the size, are tested
+    assert cli.main(["--json", "--quick", "--no-table", "--large"]) == 0
+    r = json.loads(capsys.readouterr().out)["large"]
+    assert r["cells"] == 48 * 48 and r["model"] == "default"
+    assert r["frames"] > 0 and r["frames_per_s"] > 0.0
+    assert 0.0 < r["active_fraction"] <= 1.0 and 0.0 < r["moving_fraction"] <= 1.0
+    assert 0.0 <= r["spilled_fraction"] <= 1.0
+
+
+def test_start_times_in_fresh_processes(capsys):
+    assert cli.main(["--json", "--no-table", "--start"]) == 0
+    r = json.loads(capsys.readouterr().out)["start"]
+    assert set(r) == {"cold_s", "warm_s", "warm_up_cold_s", "warm_up_warm_s"}
+    assert all(isinstance(v, float) and 0.0 < v < 600.0 for v in r.values())
+
+
+def test_node_by_size_rows_and_the_node_row(monkeypatch, capsys):
+    pytest.importorskip("rclpy")
+    monkeypatch.setattr(cli, "NODE_SIZES", (317, 529))   # small grids: the keys are tested
+    assert cli.main(["--json", "--quick", "--no-table", "--node"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out["node_by_size"]
+    assert [abs(r["vertices"] - v) <= 3 for r, v in zip(rows, (317, 529))] == [True, True]
+    assert out["node"] == rows[0]
+    for r in rows:
+        assert r["samples"] > 0 and r["marker_rate_hz"] > 0.0
+        assert 0.0 < r["latency_ms_p50"] <= r["latency_ms_p99"] <= r["latency_ms_max"]

@@ -7,6 +7,7 @@ it is killed (its whole process group, for the demo) whatever happens to the tes
 import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -63,6 +64,7 @@ def test_simulator_process_publishes_and_stops_cleanly_on_sigint(ros_context, ex
         rc = proc.stop(signal.SIGINT)
         assert rc == 0, proc.err
         assert '30 Hz' in proc.err + proc.out
+        assert re.search(r'kernels ready in \d+\.\d\d s', proc.err + proc.out)
         assert 'Traceback' not in proc.err and 'Traceback' not in proc.out
 
 

@@ -495,3 +495,25 @@ def test_step_on_pose(ros_context, executor, spin_until, on_pose):
         end = time.monotonic() + 0.5
         spin_until(executor, lambda: time.monotonic() > end)
         assert node.steps == s0 == 0
+
+
+def test_kernels_are_warmed_up_before_the_pose_subscription(ros_context, monkeypatch):
+    from gib_ros.ros import simulator_node
+    order = []
+    real_warm_up, real_subscribe = simulator_node.warm_up, GibSimulatorNode.create_subscription
+
+    def warm_up():
+        order.append('warm_up')
+        return real_warm_up()
+
+    def create_subscription(self, msg_type, topic, *args, **kwargs):
+        order.append(topic)
+        return real_subscribe(self, msg_type, topic, *args, **kwargs)
+
+    monkeypatch.setattr(simulator_node, 'warm_up', warm_up)
+    monkeypatch.setattr(GibSimulatorNode, 'create_subscription', create_subscription)
+    node = make_simulator_node({}, context=ros_context)
+    try:
+        assert order[:2] == ['warm_up', 'container/pose']
+    finally:
+        node.destroy_node()

@@ -1,0 +1,74 @@
+"""The warm-up (gib_ros.core.warmup): it runs, covers the registry, and after it the frames of a
+fresh simulator compile nothing (checked in a fresh process, so nothing else warmed it)."""
+import json
+import subprocess
+import sys
+
+from gib_ros.core import COLLAPSE_MODELS, warm_up
+from gib_ros.core.warmup import kernel_signatures, scene_variants
+
+# A fresh process: which kernels are ready before and after warm_up, and what a fresh
+# simulator's frames add afterwards: new signatures (compiled or loaded from the cache) of
+# the module-level kernels, and numba compile events anywhere.
+CHILD = """
+import json
+from numba.core import event
+import gib_ros.core as core
+from gib_ros.core.collapse_models import COLLAPSE_MODELS
+from gib_ros.core.warmup import kernel_signatures
+before = kernel_signatures()
+took = core.warm_up()
+after = kernel_signatures()
+level, tilt = (0.0, 0.0, -1.0), core.gravity_from_quaternion(*core.quaternion_from_tilt(0, 35))
+with event.install_recorder("numba:compile") as rec:
+    for model in COLLAPSE_MODELS:
+        for avalanche in (True, False):
+            sim = core.Simulator({"collapse_model": model, "avalanche": avalanche,
+                                  "wall_height": 0.01})
+            sim.step()                                   # the first step of a fresh simulator
+            for _ in range(5):
+                sim.step(gravity=level)
+            for _ in range(60):
+                sim.step(gravity=tilt)                   # slide, pour over the rim
+            assert sim.spilled > 0.0
+print(json.dumps({"before": before, "after": after, "later": kernel_signatures(),
+                  "compiles": len(rec.buffer), "took": took}))
+"""
+
+
+def test_after_warm_up_the_frames_of_a_fresh_simulator_compile_nothing():
+    done = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    r = json.loads(done.stdout.strip().splitlines()[-1])
+    assert r["took"] > 0.0
+    assert r["before"] and not any(r["before"].values())     # kernels found, none ready yet
+    assert sum(r["after"].values()) > 0                       # the warm-up readied them
+    assert r["later"] == r["after"]                           # no signature added since
+    assert r["compiles"] == 0
+
+
+def test_warm_up_runs_once_per_process_unless_forced():
+    warm_up()
+    assert warm_up() == 0.0
+    assert warm_up(force=True) > 0.0
+
+
+def test_the_variants_cover_every_registered_model_with_and_without_the_avalanche():
+    variants = scene_variants()
+    assert {(v["collapse_model"], v["avalanche"]) for v in variants} == {
+        (m, a) for m in COLLAPSE_MODELS for a in (True, False)}
+    assert variants[0]["collapse_model"] == next(iter(COLLAPSE_MODELS))   # the default first
+    for model, cls in COLLAPSE_MODELS.items():                            # every choice value
+        for opt in cls.OPTIONS:
+            for value in opt.choices:
+                assert any(v["collapse_model"] == model
+                           and v["collapse_options"].get(opt.name, opt.default) == value
+                           for v in variants)
+
+
+def test_kernel_signatures_lists_the_core_kernels():
+    warm_up()
+    sigs = kernel_signatures()
+    assert sigs and all(name.startswith("gib_ros.") for name in sigs)
+    assert all(isinstance(n, int) and n >= 0 for n in sigs.values())
