@@ -15,8 +15,9 @@ walls, fried rice, level): ``spike`` (3e-4 m^3 on the centre cell(s), settles in
   simulated seconds). ``frames``: frames stepped; ``seconds``: their wall time (the kernels
   are compiled or loaded before, :func:`gib_ros.core.warm_up`).
 * ``reference``: :func:`gib_ros.eval.reference.settle` (the slope-flow relaxation, 16
-  neighbours, tol 1e-7 of the volume per iteration) from the same initial heights.
-  ``frames``: its iterations; ``seconds``: the wall time of the call.
+  neighbours, tol 1e-7 of the volume per iteration; compiled, its kernels loaded before)
+  from the same initial heights. ``frames``: its iterations; ``seconds``: the wall time of
+  the call.
 
 Both are measured against the analytic least-motion equilibrium
 (:mod:`gib_ros.eval.equilibria`) by :func:`gib_ros.bench.physics.equilibrium_measures`:
@@ -49,6 +50,8 @@ def settle_rows(grids=GRIDS, models=MODELS, log=None) -> list:
     "frames", "seconds", "steepest_deg", "l1", "symmetry", "settled"}."""
     warm_up()
     angle = Scene.from_dict({}).material.angle_of_repose_deg
+    tiny = np.ones((4, 4))                  # compile (or load) the reference's kernels too
+    settle(tiny, tiny > 0.0, 0.01, angle, wall_height=1.0)
     rows = []
     for n in grids:
         pan = equilibrium_pan(n)

@@ -29,6 +29,11 @@ The relaxation, per iteration (all at once, a Jacobi update, so there is no scan
   downhill direction (the material slides over the oiled bottom until it is supported by
   material as high as itself). Without it (the default) only the angle of repose acts.
 
+Compiled: the iteration is one numba kernel (:func:`_relax_window`, with
+:func:`gib_ros.core.compiled.njit`, cached on disk) that :func:`relax_step` runs once and
+:func:`settle` runs in a compiled loop until convergence. It shares no code with the core's
+avalanche stage (:mod:`gib_ros.core.avalanche`): only the numba options.
+
 Interfaces take degrees; radians inside. Arrays are (ny, nx), row 0 the smallest y.
 """
 from __future__ import annotations
@@ -37,6 +42,8 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+
+from ..core.compiled import njit
 
 __all__ = ["Grid", "relax_step", "settle", "rim_of", "cone_heights",
            "cone_apex_height", "resample", "bottom_from_gravity", "cell_centres",
@@ -101,8 +108,144 @@ def bottom_from_gravity(grid, gravity) -> np.ndarray:
     return (gx * x[None, :] + gy * y[:, None]) / gz
 
 
-def _padded(a, fill):
-    return np.pad(a, _PAD, mode="constant", constant_values=fill)
+def _offsets_array(stencil):
+    """The stencil's half offsets as a (k, 3) float array (row, col, distance / dx)."""
+    return np.array(stencil_offsets(stencil), dtype=float)
+
+
+@njit
+def _relax_window(h, mask, b, use_b, use_friction, offs, dx, tan_t, tan_f, rate,
+                  r0, r1, c0, c1, flux, outflow, delta):
+    """One Jacobi iteration on the window rows r0:r1, cols c0:c1 of ``h`` (read only; the
+    window is the whole grid to this iteration, nothing outside it takes part): the change of
+    every window cell into ``delta`` (m); ``flux`` (k, ny, nx) and ``outflow`` are scratch.
+
+    Per stencil offset o and pair (i, i + o) inside the mask, the signed flux (> 0 from i to
+    i + o) from the excess over the thresholds (module docstring: d tan(theta), 0 downhill
+    where bottom friction lets the material slide), q = rate * e / (2 N); then the outflow
+    of every cell, and every flux scaled by the flux limiter min(1, h / outflow) of its
+    donor and added to both cells. All fluxes come from the same h (Jacobi)."""
+    n_off = offs.shape[0]
+    coef = rate / (2.0 * (2 * n_off))                # N = 2 n_off stencil directions
+    for i in range(r0, r1):
+        for j in range(c0, c1):
+            outflow[i, j] = 0.0
+            delta[i, j] = 0.0
+    for k in range(n_off):
+        oy, ox, dist = int(offs[k, 0]), int(offs[k, 1]), offs[k, 2]
+        thr = dist * dx * tan_t
+        slide = dist * dx * tan_f
+        j_lo, j_hi = max(c0, c0 - ox), min(c1, c1 - ox)
+        for i in range(r0, r1):
+            i2 = i + oy
+            for j in range(c0, c1):
+                flux[k, i, j] = 0.0
+            if i2 >= r1:
+                continue
+            for j in range(j_lo, j_hi):
+                j2 = j + ox
+                if not (mask[i, j] and mask[i2, j2]):
+                    continue
+                diff = h[i, j] - h[i2, j2]           # > 0: i is the higher
+                if use_b:
+                    diff += b[i, j] - b[i2, j2]
+                t_down = thr                         # threshold i -> i + o
+                t_up = thr                           # and back
+                if use_friction:
+                    drop = b[i, j] - b[i2, j2]
+                    if h[i, j] > 0.0 and drop > slide:
+                        t_down = 0.0
+                    if h[i2, j2] > 0.0 and -drop > slide:
+                        t_up = 0.0
+                f = 0.0
+                if diff > t_down:
+                    f = (diff - t_down) * coef
+                    outflow[i, j] += f
+                elif -diff > t_up:
+                    f = -(-diff - t_up) * coef
+                    outflow[i2, j2] -= f
+                flux[k, i, j] = f
+    for k in range(n_off):
+        oy, ox = int(offs[k, 0]), int(offs[k, 1])
+        j_lo, j_hi = max(c0, c0 - ox), min(c1, c1 - ox)
+        for i in range(r0, min(r1, r1 - oy)):
+            i2 = i + oy
+            for j in range(j_lo, j_hi):
+                f = flux[k, i, j]
+                if f == 0.0:
+                    continue
+                j2 = j + ox
+                if f > 0.0:
+                    o, hd = outflow[i, j], h[i, j]
+                else:
+                    o, hd = outflow[i2, j2], h[i2, j2]
+                q = f * (hd / o) if o > hd else f
+                delta[i, j] -= q
+                delta[i2, j2] += q
+
+
+@njit
+def _apply(cur, mask, delta, r0, r1, c0, c1, rim, use_rim, wall_height):
+    """cur += delta on the window, clamped to >= 0 (only rounding goes below), 0 outside the
+    mask, and (use_rim) at most wall_height on the rim cells. Returns (max |delta| (m),
+    sum |change| (m))."""
+    biggest = 0.0
+    moved = 0.0
+    for i in range(r0, r1):
+        for j in range(c0, c1):
+            d = delta[i, j]
+            biggest = max(biggest, abs(d))
+            old = cur[i, j]
+            new = max(old + d, 0.0) if mask[i, j] else 0.0
+            if use_rim and rim[i, j] and new > wall_height:
+                new = wall_height
+            moved += abs(new - old)
+            cur[i, j] = new
+    return biggest, moved
+
+
+@njit
+def _settle(cur, mask, b, use_b, use_friction, offs, dx, tan_t, tan_f, rate, rim, use_rim,
+            wall_height, tol_total, max_iter):
+    """Iterate on ``cur`` in place until an iteration moves at most tol_total (m) or after
+    max_iter iterations; returns (iterations, converged). Only cells within 2 of a wet cell
+    can change (the farthest stencil pair is 2 cells away and dry cells give nothing), so
+    each iteration runs on that window of the wet cells' bounding box: exact."""
+    ny, nx = cur.shape
+    flux = np.zeros((offs.shape[0], ny, nx))
+    outflow = np.zeros((ny, nx))
+    delta = np.zeros((ny, nx))
+    for it in range(1, max_iter + 1):
+        r_lo, r_hi, c_lo, c_hi = ny, -1, nx, -1
+        for i in range(ny):
+            for j in range(nx):
+                if cur[i, j] != 0.0:
+                    r_lo, r_hi = min(r_lo, i), max(r_hi, i)
+                    c_lo, c_hi = min(c_lo, j), max(c_hi, j)
+        if r_hi < 0:
+            return it, True
+        r0, r1 = max(r_lo - _PAD, 0), min(r_hi + _PAD + 1, ny)
+        c0, c1 = max(c_lo - _PAD, 0), min(c_hi + _PAD + 1, nx)
+        _relax_window(cur, mask, b, use_b, use_friction, offs, dx, tan_t, tan_f, rate,
+                      r0, r1, c0, c1, flux, outflow, delta)
+        _, moved = _apply(cur, mask, delta, r0, r1, c0, c1, rim, use_rim, wall_height)
+        if moved <= tol_total:                 # <=: a step that moves nothing has converged,
+            return it, True                    # even where tol * total underflows to 0
+    return max_iter, False
+
+
+def _kernel_args(h, mask, b, stencil, friction_angle_deg, angle_deg, rate):
+    """The arrays and flags the kernels take (checks rate and the stencil)."""
+    if not 0.0 < rate < 2.0:
+        raise ValueError("rate must lie in (0, 2)")
+    offs = _offsets_array(stencil)
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    use_b = b is not None
+    b = np.ascontiguousarray(b, dtype=float) if use_b else np.zeros((1, 1))
+    use_friction = use_b and friction_angle_deg is not None
+    tan_f = math.tan(math.radians(friction_angle_deg)) if use_friction else 0.0
+    tan_t = math.tan(math.radians(angle_deg))
+    return mask, b, use_b, use_friction, offs, tan_t, tan_f, float(rate)
 
 
 def relax_step(h, mask, dx, angle_deg, b=None, stencil=16, friction_angle_deg=None,
@@ -116,49 +259,16 @@ def relax_step(h, mask, dx, angle_deg, b=None, stencil=16, friction_angle_deg=No
     (the bound in the module docstring needs N q < z_i - z_j, and e <= z_i - z_j).
     Returns (new heights, max |change| in m). h is not modified.
     """
-    if not 0.0 < rate < 2.0:
-        raise ValueError("rate must lie in (0, 2)")
-    ny, nx = h.shape
-    tan_t = math.tan(math.radians(angle_deg))
-    offs = stencil_offsets(stencil)
-    n_dir = 2 * len(offs)
-    hp = _padded(np.asarray(h, dtype=float), 0.0)
-    mp = _padded(np.asarray(mask, dtype=bool), False)
-    zp = hp if b is None else hp + _padded(np.asarray(b, dtype=float), 0.0)
-    bp = None if (b is None or friction_angle_deg is None) else _padded(b, 0.0)
-    tan_f = None if friction_angle_deg is None else math.tan(math.radians(friction_angle_deg))
-    core = (slice(_PAD, _PAD + ny), slice(_PAD, _PAD + nx))
-    zi, mi, hi = zp[core], mp[core], hp[core]
-    fluxes = []
-    outflow = np.zeros_like(hp)
-    for oy, ox, dist in offs:
-        nb = (slice(_PAD + oy, _PAD + oy + ny), slice(_PAD + ox, _PAD + ox + nx))
-        valid = mi & mp[nb]
-        diff = zi - zp[nb]                           # > 0: i is higher than its neighbour j
-        thr = dist * dx * tan_t
-        t_down = t_up = thr                          # thresholds for i->j and j->i
-        if bp is not None:
-            drop = bp[core] - bp[nb]
-            slide = dist * dx * tan_f
-            t_down = np.where((hi > 0.0) & (drop > slide), 0.0, thr)
-            t_up = np.where((hp[nb] > 0.0) & (-drop > slide), 0.0, thr)
-        f = np.where(diff > t_down, diff - t_down, 0.0) - np.where(-diff > t_up, -diff - t_up, 0.0)
-        f = np.where(valid, f, 0.0) * (rate / (2.0 * n_dir))  # signed: > 0 moves from i to j
-        fluxes.append((nb, f))
-        outflow[core] += np.maximum(f, 0.0)
-        outflow[nb] += np.maximum(-f, 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(outflow > hp, hp / np.where(outflow > 0, outflow, 1.0), 1.0)
-    delta = np.zeros_like(hp)
-    for nb, f in fluxes:
-        q = np.where(f > 0.0, f * scale[core], f * scale[nb])
-        delta[core] -= q
-        delta[nb] += q
-    d = delta[core]
-    new = hi + d
-    np.maximum(new, 0.0, out=new)                    # only rounding can go below 0
-    new[~mask] = 0.0
-    return new, float(np.max(np.abs(d))) if d.size else 0.0
+    mask, b, use_b, use_friction, offs, tan_t, tan_f, rate = _kernel_args(
+        h, mask, b, stencil, friction_angle_deg, angle_deg, rate)
+    cur = np.array(h, dtype=float)
+    ny, nx = cur.shape
+    flux, outflow, delta = np.zeros((offs.shape[0], ny, nx)), np.zeros((ny, nx)), np.zeros(
+        (ny, nx))
+    _relax_window(cur, mask, b, use_b, use_friction, offs, float(dx), tan_t, tan_f, rate,
+                  0, ny, 0, nx, flux, outflow, delta)
+    biggest, _ = _apply(cur, mask, delta, 0, ny, 0, nx, mask, False, 0.0)
+    return cur, float(biggest)
 
 
 def rim_of(mask) -> np.ndarray:
@@ -182,33 +292,18 @@ def settle(h, mask, dx, angle_deg, b=None, tol=1e-7, max_iter=100_000, stencil=1
     default tol = 1e-7 leaves the shape within about 1e-4 of volume (L1) of its limit.
     Returns (settled heights (m), iterations run, converged: bool).
     """
-    mask = np.asarray(mask, dtype=bool)
+    mask, b, use_b, use_friction, offs, tan_t, tan_f, rate = _kernel_args(
+        h, mask, b, stencil, friction_angle_deg, angle_deg, rate)
     cur = np.where(mask, np.asarray(h, dtype=float), 0.0)
-    rim = None if wall_height is None else rim_of(mask)
     total = float(cur.sum())
     if total == 0.0:
         return cur, 0, True
-    ny, nx = cur.shape
-    for it in range(1, max_iter + 1):
-        # Only cells within 2 of a wet cell can change (the farthest stencil pair is 2 cells
-        # away and dry cells give nothing), so the update runs on that window: exact.
-        rows = np.flatnonzero(cur.any(axis=1))
-        cols = np.flatnonzero(cur.any(axis=0))
-        if rows.size == 0:
-            return cur, it, True
-        win = (slice(max(rows[0] - 2, 0), min(rows[-1] + 3, ny)),
-               slice(max(cols[0] - 2, 0), min(cols[-1] + 3, nx)))
-        old = cur[win]
-        new, _ = relax_step(old, mask[win], dx, angle_deg, None if b is None else b[win],
-                            stencil, friction_angle_deg, rate)
-        if rim is not None:
-            r = rim[win]
-            new[r] = np.minimum(new[r], wall_height)
-        moved = float(np.abs(new - old).sum())
-        cur[win] = new
-        if moved <= tol * total:               # <=: a step that moves nothing has converged,
-            return cur, it, True               # even where tol * total underflows to 0
-    return cur, max_iter, False
+    use_rim = wall_height is not None
+    rim = rim_of(mask) if use_rim else mask
+    it, ok = _settle(cur, mask, b, use_b, use_friction, offs, float(dx), tan_t, tan_f, rate,
+                     rim, use_rim, float(wall_height) if use_rim else 0.0, tol * total,
+                     int(max_iter))
+    return cur, int(it), bool(ok)
 
 
 def _xy(x, y, shape):
