@@ -3,14 +3,15 @@
     gib_bench                 Table I: steps/s of both models at 317, 529, 901, 1343 vertices
     gib_bench --json          the same (plus idle cost and scaling) as one JSON object on stdout
     gib_bench --node          adds pose-in -> height-field-out latency of the ROS node
-                              (1343 vertices)
+                              (``node``: 1343 vertices; ``node_by_size``: 1343 and 16,384)
     gib_bench --no-table      skips Table I, the idle cost and the scaling (the tool row
                               still runs)
     gib_bench --chart         adds the speed-against-accuracy chart and the stability map
                               (PNGs in docs/)
     gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a
                               temp dir)
-    gib_bench --node          also node_by_size: the same latency at 1343 and 16,384 vertices
+    A full run (no --quick) also gives settle, large and start; in a --quick run each
+    only with its flag:
     gib_bench --settle        adds time to settle: the default model against the reference
                               solver, spike / column / cliff on 64^2, 128^2, 256^2 cells
                               (--quick: 64^2), with L1 to the analytic equilibrium and the
@@ -320,15 +321,17 @@ def charts(quick: bool, log=None) -> dict:
 
 
 def large_grid_figures(args, out: dict, log) -> None:
-    """The figures of issue 9 the flags ask for, into ``out``: ``settle`` (rows),
-    ``large`` and ``start`` (see the modules named in the module docstring)."""
-    if args.settle:
+    """The figures of issue 9 into ``out``: ``settle`` (rows), ``large`` and ``start`` (see
+    the modules named in the module docstring); all of them in a full run, in a --quick run
+    the ones the flags ask for."""
+    full = not args.quick
+    if args.settle or full:
         from gib_ros.bench.settle_speed import GRIDS, QUICK_GRIDS, settle_rows
         out["settle"] = settle_rows(QUICK_GRIDS if args.quick else GRIDS, log=log)
-    if args.large:
+    if args.large or full:
         from gib_ros.bench.large_pan import large_pan
         out["large"] = large_pan(quick=args.quick, log=log)
-    if args.start:
+    if args.start or full:
         from gib_ros.bench.startup import start_times
         out["start"] = start_times(log=log)
 

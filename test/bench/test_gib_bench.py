@@ -58,7 +58,7 @@ def test_large_pan_figures(monkeypatch, capsys):
 
 
 def test_start_times_in_fresh_processes(capsys):
-    assert cli.main(["--json", "--no-table", "--start"]) == 0
+    assert cli.main(["--json", "--quick", "--no-table", "--start"]) == 0
     r = json.loads(capsys.readouterr().out)["start"]
     assert set(r) == {"cold_s", "warm_s", "warm_up_cold_s", "warm_up_warm_s"}
     assert all(isinstance(v, float) and 0.0 < v < 600.0 for v in r.values())
