@@ -235,7 +235,8 @@ class TSCollapse:
         self._rim_mask = np.zeros(cells.n, dtype=bool)
         self._rim_mask[cells.rim] = True
         self._no_cells = np.zeros(cells.n, dtype=bool)
-        self._level = np.zeros(cells.n)
+        self._level = np.zeros(cells.n)       # b of a level pan; read-only like a tilted
+        self._level.setflags(write=False)     # one (one compiled signature, not two)
         self._index = np.ascontiguousarray(
             np.where(container.mask, 0, -1).astype(np.int64))
         self._index[cells.rows, cells.cols] = np.arange(cells.n)

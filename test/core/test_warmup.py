@@ -46,6 +46,9 @@ def test_after_warm_up_the_frames_of_a_fresh_simulator_compile_nothing():
     assert sum(r["after"].values()) > 0                       # the warm-up readied them
     assert r["later"] == r["after"]                           # no signature added since
     assert r["compiles"] == 0
+    # each kernel is compiled for one signature: a second one (a read-only array where a
+    # writable one came before, an int for a float) doubles the cold start
+    assert max(r["after"].values()) == 1, {k: v for k, v in r["after"].items() if v > 1}
 
 
 def test_warm_up_runs_once_per_process_unless_forced():
