@@ -763,6 +763,23 @@ class Avalanche:
             return self.n
         return int(_wake_changed(h, st.snap, self._nb, st.mark, st.lists, st.counters))
 
+    def start(self, h, state=None) -> int:
+        """Begin on the heights ``h`` with a fresh state: they become what this stage left,
+        and only the cells with a pair over threshold (and their neighbours) are awake,
+        instead of every cell (a cell without one would only fall asleep in the first
+        substep). Returns how many cells are awake."""
+        st = self._st(state)
+        h = self._check_h(h)
+        st.snap[...] = h
+        st.snap_valid = True
+        st.counters[1] = 0
+        st.counters[2] += 1                     # a new epoch: no cell is on the list
+        if st.tipped:
+            return 0
+        _wake_unstable(h, st.b, self._nb, st.thr, self.tolerance, st.mark, st.lists,
+                       st.counters)
+        return st.n_awake
+
     # -- one frame -----------------------------------------------------------------------
     def _check_h(self, h):
         if not isinstance(h, np.ndarray) or h.dtype != np.float64 or h.shape != (self.n,):
@@ -828,10 +845,13 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
     kernel, st = scene.avalanche, state.avalanche
     if kernel is None:
         return 0.0
-    kernel.wake_changed(state.h, st)                  # what slide, collapse, pour wrote
     if st.source is not state.orientation:           # gravity changed: new thresholds
         kernel.set_orientation(state.orientation, state.h, st)
         st.source = state.orientation
+    if not st.snap_valid:                             # a fresh state: wake what can move
+        kernel.start(state.h, st)
+    else:
+        kernel.wake_changed(state.h, st)              # what slide, collapse, pour wrote
     return kernel.step(state.h, dt, blocked=blocked, state=st)
 
 

@@ -45,6 +45,9 @@ class SimState:
     frame: int = 0
     settled: bool = False
     tool: object = None
+    #: m^3 in the container when the state settled (what an idle frame reports without
+    #: summing the cells again)
+    rest_volume: float = 0.0
 
     @classmethod
     def initial(cls, scene, heights=None) -> "SimState":

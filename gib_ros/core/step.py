@@ -72,7 +72,7 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     state.time += dt
     state.frame += 1
     if state.settled:
-        return StepResult(volume=state.volume(container), idle=True)
+        return StepResult(volume=state.rest_volume, idle=True)
     if state.orientation.tipped:
         return _tip_out(scene, state)
     n = 1 if scene.avalanche is None else max(1, math.ceil(dt / MAX_SUBFRAME_S - 1e-6))
@@ -89,7 +89,7 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
         total.moved = total.moved or res.moved
         if state.settled:
             break
-    total.volume = state.volume(container)
+    total.volume = state.rest_volume = state.volume(container)
     if total.spilled_volume > 0.0:                   # one spill event a frame
         total.events = [e for e in total.events if not isinstance(e, SpillEvent)]
         total.events.append(SpillEvent(volume=total.spilled_volume,
@@ -137,6 +137,7 @@ def _tip_out(scene, state) -> StepResult:
     state.h[...] = 0.0
     state.spilled += spilled
     state.settled = True
+    state.rest_volume = 0.0
     events = [SpillEvent(volume=spilled, total_spilled=state.spilled,
                          model=scene.collapse_model)] if spilled > 0.0 else []
     return StepResult(events=events, spilled_volume=spilled, moved=spilled > 0.0, volume=0.0)
