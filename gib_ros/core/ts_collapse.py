@@ -256,7 +256,7 @@ class TSCollapse:
         return ts_search.steep_and_candidates(
             phi, h, self._nb, self._inv_dist, self._steep_limit(tan_repose), MIN_HEIGHT,
             MIN_APEX_HEIGHT, self._rim_mask, self._rim_top,
-            self._no_cells if busy is None else busy, np.flatnonzero(h > MIN_HEIGHT))
+            self._no_cells if busy is None else busy)
 
     def candidates(self, phi: np.ndarray, h: np.ndarray) -> np.ndarray:
         """Boolean cell vector of vertex candidates, eqs. 2 and 3 (a wall reads as the cell
@@ -450,8 +450,7 @@ class TSCollapse:
         apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
             phi, h, self._level if b is None else b, self._nb, self._inv_dist, self._rim_mask,
             self._rim_top, self._no_cells if busy is None else busy, busy is not None,
-            np.flatnonzero(h > MIN_HEIGHT), self.cells.x, self.cells.y, self._rows, self._cols,
-            self._index,
+            self.cells.x, self.cells.y, self._rows, self._cols, self._index,
             self._x0, self._y0, c.resolution, c.wall_height, float(b_slope), tan_repose,
             self._steep_limit(tan_repose), MIN_HEIGHT, MIN_APEX_HEIGHT,
             MAX_DECISIONS_PER_FRAME, MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)

@@ -29,26 +29,28 @@ from .compiled import njit
 
 @njit
 def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_rim, rim_top,
-                         busy, visit):
-    """One pass over the cells ``visit`` (those that hold material; the rest can be neither):
-    returns (the vertex candidates, the steep cells) as cell indices. Steep: holds material
-    (h > ``min_height``) and falls to an 8-neighbour more steeply than ``limit`` (m of drop
-    per cell of distance, ``inv_dist`` (8) the inverse distances in cells). Candidate (eqs. 2
-    and 3): phi above the mean of its two x neighbours and of its two y neighbours, h >
-    ``min_apex``, a rim cell below ``rim_top`` m, not ``busy``. ``nb`` (n, 8): neighbour
+                         busy):
+    """One pass over the cells, looking only at those holding material (h >
+    ``min_height``; the rest can be neither): returns (the vertex candidates, the steep
+    cells) as cell indices. Steep: falls to an 8-neighbour more steeply than ``limit`` (m of
+    drop per cell of distance, ``inv_dist`` (8) the inverse distances in cells). Candidate
+    (eqs. 2 and 3): phi above the mean of its two x neighbours and of its two y neighbours,
+    h > ``min_apex``, a rim cell below ``rim_top`` m, not ``busy``. ``nb`` (n, 8): neighbour
     indices, a wall the cell itself."""
     count = 0
     n_steep = 0
-    cand = np.empty(visit.size, dtype=np.int64)
-    steep = np.empty(visit.size, dtype=np.int64)
-    for i in visit:
+    cand = np.empty(h.size, dtype=np.int64)
+    steep = np.empty(h.size, dtype=np.int64)
+    for i in range(h.size):
+        if not h[i] > min_height:
+            continue
         p = phi[i]
         worst = -np.inf
         for o in range(8):
             d = (p - phi[nb[i, o]]) * inv_dist[o]
             if d > worst:
                 worst = d
-        if worst > limit and h[i] > min_height:
+        if worst > limit:
             steep[n_steep] = i
             n_steep += 1
         if (h[i] > min_apex and not busy[i]
@@ -403,17 +405,16 @@ def _select(values, flags, wanted):
 
 
 @njit
-def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, visit, x, y,
+def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, y,
                    rows, cols, index, x0, y0, dx, wall_height, b_slope, tan_repose,
                    limit_ratio, min_height, min_apex, decisions, budget, most):
     """§III.C-E of one frame in one call: the candidates (:func:`steep_and_candidates`;
     none if no cell is steep), pruned when there are more than ``decisions`` (those with no
     steep cell within their area's bound plus a cell, then those with a busy cell within
-    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Only the cells
-    ``visit`` (those holding material) are searched. Returns (apex rows (k, 4), their reach
-    (m), R, V_GIB)."""
+    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Returns (apex rows
+    (k, 4), their reach (m), R, V_GIB)."""
     idx, steep = steep_and_candidates(phi, h, nb, inv_dist, limit_ratio, min_height,
-                                      min_apex, is_rim, rim_top, busy, visit)
+                                      min_apex, is_rim, rim_top, busy)
     if steep.size == 0:
         idx = idx[:0]
     ny, nx = index.shape
