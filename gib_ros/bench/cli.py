@@ -219,7 +219,7 @@ def tool_push(frames: int = 600, vertices: int = TOOL_VERTICES) -> dict:
 NODE_SIZES = (1343, 16384)
 
 
-def node_latency(samples: int = 400, vertices: int = 1343) -> dict:
+def node_latency(samples: int = 400, vertices: int = 1343, marker_rate_hz=None) -> dict:
     """Pose in -> height field out, in one process (the ROS node on the default skillet
     gridded to about ``vertices`` cells, every other parameter at its default; in particular
     gib/markers at the node's default ``marker_rate_hz`` (gib_ros.ros.params), from its own
@@ -239,8 +239,10 @@ def node_latency(samples: int = 400, vertices: int = 1343) -> dict:
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        node = make_simulator_node({"resolution": dx, "step_on_pose": True, "rate_hz": 60.0,
-                                    "keepalive_s": 1000.0}, context=context)
+        params = {"resolution": dx, "step_on_pose": True, "rate_hz": 60.0, "keepalive_s": 1000.0}
+        if marker_rate_hz is not None:
+            params["marker_rate_hz"] = marker_rate_hz
+        node = make_simulator_node(params, context=context)
         node.pause_timer()        # steps come from the poses only (dt = 1 / 60 s each)
         marker_rate_hz = node.values["marker_rate_hz"]
         client = rclpy.create_node("gib_bench_client", context=context)

@@ -50,6 +50,11 @@ HEIGHT_RAMP = ((0.0, 0.42, 0.25, 0.10),
 #: The ramp is sampled at this many heights, 0 to the wall height (a display's 8 bits a
 #: channel show no more), so a surface has at most this many distinct colours.
 COLOR_LEVELS = 256
+#: The surface marker shows at most this many grid cells (a 64 x 64 grid): a finer height
+#: field is drawn on every k-th row and column. One vertex costs about a microsecond of
+#: Python to build, and on the node's executor a 145 x 145 field's marker stalled the poses
+#: by about 100 ms; a display needs no more.
+MAX_SURFACE_CELLS = 64 * 64
 
 # Corners of the grid square whose lower-left cell is (r, c), as (drow, dcol):
 # a = (0, 0), b = (0, 1), c = (1, 1), d = (1, 0); x grows with the column, y with the row.
@@ -251,12 +256,28 @@ def tool_marker(tool, pose, wall_height, *, frame_id='container', stamp=None):
     return m
 
 
+def display_grid(heights, resolution, mask=None, max_cells=MAX_SURFACE_CELLS):
+    """(heights, resolution m, mask) of the grid the surface marker is drawn on: the height
+    field itself, or on a larger grid every k-th row and column (the smallest k that leaves
+    at most ``max_cells`` cells; cell [0, 0] and so the origin stay), resolution k dx."""
+    heights = np.asarray(heights)
+    k = 1
+    while (-(-heights.shape[0] // k)) * (-(-heights.shape[1] // k)) > max_cells:
+        k += 1
+    if k == 1:
+        return heights, resolution, mask
+    coarse_mask = None if mask is None else np.asarray(mask)[::k, ::k]
+    return heights[::k, ::k], resolution * k, coarse_mask
+
+
 def marker_array(heights, origin, resolution, polygon, wall_height, *, mask=None,
                  frame_id='container', stamp=None, tool=None):
     """visualization_msgs/MarkerArray [surface, rim] of one height field (see the module
-    docstring), and the tool when ``tool`` = (Tool, ToolPose or None) is given; published
-    on gib/markers."""
+    docstring; a grid of more than MAX_SURFACE_CELLS cells is drawn on a coarser one,
+    :func:`display_grid`), and the tool when ``tool`` = (Tool, ToolPose or None) is given;
+    published on gib/markers."""
     from visualization_msgs.msg import MarkerArray
+    heights, resolution, mask = display_grid(heights, resolution, mask)
     out = [surface_marker(heights, origin, resolution, wall_height, mask=mask,
                           frame_id=frame_id, stamp=stamp),
            rim_marker(polygon, wall_height, frame_id=frame_id, stamp=stamp)]

@@ -311,3 +311,20 @@ def test_colours_are_the_ramp_at_the_nearest_level():
     assert np.max(np.abs(got[:, :3] - exact)) <= slope * 0.5 / (markers.COLOR_LEVELS - 1) + 1e-12
     assert len({tuple(r) for r in got}) <= markers.COLOR_LEVELS
     assert np.all(got[:, 3] == 1.0)
+
+
+def test_a_fine_field_is_drawn_on_a_coarser_grid_of_at_most_max_surface_cells():
+    from gib_ros.ros import markers as m
+    rows, cols = 145, 131
+    h = np.fromfunction(lambda r, c: 0.001 * (r + 2 * c), (rows, cols))
+    small, res, mask = m.display_grid(h, 0.002, np.ones((rows, cols), dtype=bool))
+    assert small.size <= m.MAX_SURFACE_CELLS and mask.shape == small.shape
+    k = round(res / 0.002)
+    assert k > 1 and np.array_equal(small, h[::k, ::k])           # cell [0, 0] stays
+    bigger = -(-rows // (k - 1)) * -(-cols // (k - 1))
+    assert bigger > m.MAX_SURFACE_CELLS                             # the smallest such k
+    same, res1, _ = m.display_grid(h[:40, :40], 0.002)
+    assert res1 == 0.002 and same.shape == (40, 40)
+    arr = m.marker_array(h, (0.0, 0.0), 0.002, [(0, 0), (1, 0), (1, 1)], 0.05)
+    surface = arr.markers[0]
+    assert len(surface.points) <= 6 * m.MAX_SURFACE_CELLS
