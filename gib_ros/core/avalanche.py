@@ -461,9 +461,23 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
     return moved, nsub, t
 
 
+#: What :func:`_wake_cells` wakes: the cells it is given, those whose height changed, or
+#: those with a pair over threshold.
+WAKE_GIVEN, WAKE_CHANGED, WAKE_UNSTABLE = 0, 1, 2
+
+
 @njit
-def _wake(where, nb, mark, lists, state):
-    """Wake the cells ``where`` (indices) and their 8 neighbours."""
+def _wake_cells(mode, where, h, snap, b, nb, thr, tol, mark, lists, state):
+    """Wake cells and their 8 neighbours (put them on the awake list), by ``mode``:
+
+    * WAKE_GIVEN: the cells ``where`` (indices);
+    * WAKE_CHANGED: every cell whose height differs from ``snap`` (what this stage last
+      left), and ``snap`` takes the new heights;
+    * WAKE_UNSTABLE: every cell that holds material and has a pair over threshold (excess
+      phi_i - phi_k - T_o > ``tol``, ``b`` the bottom, ``thr`` the thresholds): after a
+      change of gravity, the cells that can move now.
+
+    One pass; returns how many cells were woken with their neighbours."""
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
         if mark[j] != stamp:
             mark[j] = stamp
@@ -474,71 +488,33 @@ def _wake(where, nb, mark, lists, state):
     cur = state[0]
     count = state[1]
     epoch = state[2]
-    for p in range(where.size):
-        i = where[p]
+    woken = 0
+    n = where.size if mode == WAKE_GIVEN else h.size
+    for p in range(n):
+        i = where[p] if mode == WAKE_GIVEN else p
+        if mode == WAKE_CHANGED:
+            if h[i] == snap[i]:
+                continue
+            snap[i] = h[i]
+        elif mode == WAKE_UNSTABLE:
+            hi = h[i]
+            if hi <= 0.0:
+                continue
+            phi_i = hi + b[i]
+            unstable = False
+            for o in range(8):
+                k = nb[i, o]
+                if k != i and phi_i - (h[k] + b[k]) - thr[o] > tol:
+                    unstable = True
+                    break
+            if not unstable:
+                continue
+        woken += 1
         count = add(i, epoch, cur, count)
         for o in range(8):
             count = add(nb[i, o], epoch, cur, count)
     state[1] = count
-
-
-@njit
-def _wake_changed(h, snap, nb, mark, lists, state):
-    """Wake every cell whose height differs from ``snap`` (what this stage left) and its
-    neighbours; ``snap`` takes the new heights. Returns how many differed."""
-    def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
-        if mark[j] != stamp:
-            mark[j] = stamp
-            lists[row, count] = j
-            count += 1
-        return count
-
-    cur = state[0]
-    count = state[1]
-    epoch = state[2]
-    n_changed = 0
-    for i in range(h.size):
-        if h[i] != snap[i]:
-            snap[i] = h[i]
-            n_changed += 1
-            count = add(i, epoch, cur, count)
-            for o in range(8):
-                count = add(nb[i, o], epoch, cur, count)
-    state[1] = count
-    return n_changed
-
-
-@njit
-def _wake_unstable(h, b, nb, thr, tol, mark, lists, state):
-    """Wake every cell that holds material and has a pair over threshold (excess phi_i -
-    phi_k - T_o > ``tol``) and its neighbours: after a change of gravity, the cells that
-    can move now. One pass over the cells; returns how many were unstable."""
-    def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
-        if mark[j] != stamp:
-            mark[j] = stamp
-            lists[row, count] = j
-            count += 1
-        return count
-
-    cur = state[0]
-    count = state[1]
-    epoch = state[2]
-    n_unstable = 0
-    for i in range(h.size):
-        hi = h[i]
-        if hi <= 0.0:
-            continue
-        phi_i = hi + b[i]
-        for o in range(8):
-            k = nb[i, o]
-            if k != i and phi_i - (h[k] + b[k]) - thr[o] > tol:
-                n_unstable += 1
-                count = add(i, epoch, cur, count)
-                for o2 in range(8):
-                    count = add(nb[i, o2], epoch, cur, count)
-                break
-    state[1] = count
-    return n_unstable
+    return woken
 
 
 # -- the Python face ---------------------------------------------------------------------
@@ -626,6 +602,7 @@ class Avalanche:
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
         self._record = np.zeros((1, 8))
+        self._no_cells = np.zeros(0, dtype=np.int64)
         self.substeps = 0
         self.elapsed = 0.0
         self.state = self.new_state(gravity)
@@ -668,8 +645,7 @@ class Avalanche:
         if h is None or not st.snap_valid or st.tipped:
             self.wake_all(st)
         else:
-            _wake_unstable(h, st.b, self._nb, st.thr, self.tolerance, st.mark, st.lists,
-                           st.counters)
+            self._wake_unstable(h, st)
 
     def set_orientation(self, orientation, h, state):
         """:meth:`set_gravity` for the frame: ``orientation`` a
@@ -689,8 +665,7 @@ class Avalanche:
         if not st.snap_valid or st.tipped:
             self.wake_all(st)
         else:
-            _wake_unstable(h, st.b, self._nb, st.thr, self.tolerance, st.mark, st.lists,
-                           st.counters)
+            self._wake_unstable(h, st)
 
     def thresholds(self, state=None) -> np.ndarray:
         """T (8,) (m), the largest stable potential drop per offset (a copy)."""
@@ -748,7 +723,8 @@ class Avalanche:
                            or w.min() < 0 or w.max() >= self.n):
                 raise ValueError(f"where: cell indices must be integers in [0, {self.n})")
             idx = w.reshape(-1)
-        _wake(idx.astype(np.int64), self._nb, st.mark, st.lists, st.counters)
+        _wake_cells(WAKE_GIVEN, idx.astype(np.int64), st.snap, st.snap, st.b, self._nb, st.thr,
+                    0.0, st.mark, st.lists, st.counters)
 
     def wake_changed(self, h, state=None) -> int:
         """Wake the cells whose height differs from what this stage last left (and their
@@ -761,7 +737,13 @@ class Avalanche:
             st.snap_valid = True
             self.wake_all(st)
             return self.n
-        return int(_wake_changed(h, st.snap, self._nb, st.mark, st.lists, st.counters))
+        return int(_wake_cells(WAKE_CHANGED, self._no_cells, h, st.snap, st.b, self._nb, st.thr,
+                               0.0, st.mark, st.lists, st.counters))
+
+    def _wake_unstable(self, h, st):
+        """Wake the cells of ``h`` with a pair over threshold (and their neighbours)."""
+        return _wake_cells(WAKE_UNSTABLE, self._no_cells, h, st.snap, st.b, self._nb, st.thr,
+                           self.tolerance, st.mark, st.lists, st.counters)
 
     def start(self, h, state=None) -> int:
         """Begin on the heights ``h`` with a fresh state: they become what this stage left,
@@ -776,8 +758,7 @@ class Avalanche:
         st.counters[2] += 1                     # a new epoch: no cell is on the list
         if st.tipped:
             return 0
-        _wake_unstable(h, st.b, self._nb, st.thr, self.tolerance, st.mark, st.lists,
-                       st.counters)
+        self._wake_unstable(h, st)
         return st.n_awake
 
     # -- one frame -----------------------------------------------------------------------

@@ -238,39 +238,6 @@ def _box(ax, ay, reach, x0, y0, dx, ny, nx):
 
 
 @njit
-def judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose, x0, y0, dx):
-    """Eq. 5 for each apex row (x, y, phi, h_apex): (R, V_GIB in m summed over cells) with
-    the cone ``gen = phi - r tan_repose`` above the bottom ``b`` (cut at ``wall_height`` on
-    the rim), over the cells within ``reach[k]`` m (beyond it the cone is below the bottom;
-    inf: every cell). ``index`` (ny, nx): the cell of each grid node or -1."""
-    k = apexes.shape[0]
-    ny, nx = index.shape
-    ratio = np.ones(k)
-    v_gib = np.zeros(k)
-    for a in range(k):
-        ax, ay, az = apexes[a, 0], apexes[a, 1], apexes[a, 2]
-        r0, r1, c0, c1 = _box(ax, ay, reach[a], x0, y0, dx, ny, nx)
-        vp = 0.0
-        vg = 0.0
-        for r in range(r0, r1):
-            for c in range(c0, c1):
-                i = index[r, c]
-                if i < 0:
-                    continue
-                cone = az - math.hypot(x[i] - ax, y[i] - ay) * tan_repose - b[i]
-                if cone <= 0.0:
-                    continue
-                if is_rim[i] and cone > wall_height:
-                    cone = wall_height
-                vp += cone
-                vg += min(h[i], cone)
-        v_gib[a] = vg
-        if vp > 0.0:
-            ratio[a] = vg / vp
-    return ratio, v_gib
-
-
-@njit
 def cone_and_radius(apex, reach, b, x, y, index, is_rim, wall_height, tan_repose, x0, y0, dx):
     """(cells, cone height above the bottom m, distance to the apex m) of the cells where
     the cone of ``apex`` (x, y, phi, h) stands above the bottom (its collapse area), cut at
@@ -299,6 +266,29 @@ def cone_and_radius(apex, reach, b, x, y, index, is_rim, wall_height, tan_repose
             dist[count] = d
             count += 1
     return cells[:count].copy(), cone[:count].copy(), dist[:count].copy()
+
+
+@njit
+def judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose, x0, y0, dx):
+    """Eq. 5 for each apex row (x, y, phi, h_apex): (R, V_GIB in m summed over cells) with
+    the cone ``gen = phi - r tan_repose`` above the bottom ``b`` (cut at ``wall_height`` on
+    the rim), over the cells within ``reach[k]`` m (beyond it the cone is below the bottom;
+    inf: every cell). ``index`` (ny, nx): the cell of each grid node or -1."""
+    k = apexes.shape[0]
+    ratio = np.ones(k)
+    v_gib = np.zeros(k)
+    for a in range(k):
+        cells, cone, _ = cone_and_radius(apexes[a], reach[a], b, x, y, index, is_rim,
+                                         wall_height, tan_repose, x0, y0, dx)
+        vp = 0.0
+        vg = 0.0
+        for m in range(cells.size):
+            vp += cone[m]
+            vg += min(h[cells[m]], cone[m])
+        v_gib[a] = vg
+        if vp > 0.0:
+            ratio[a] = vg / vp
+    return ratio, v_gib
 
 
 @njit
