@@ -126,9 +126,10 @@ def budget_cut(zs, budget, tie, most):
 
 
 @njit
-def _descending(phi, idx):
-    """The cells ``idx`` ordered by phi from high to low, equal ones in their given order
-    (a stable bottom-up merge sort: plain loops compile in a fraction of numpy's sort)."""
+def stable_order(key, idx, sign):
+    """The entries ``idx`` ordered by ``sign * key[idx]`` from low to high (sign -1: high to
+    low), equal ones in their given order: a stable bottom-up merge sort (plain loops
+    compile in a fraction of the time numpy's sort takes in numba)."""
     n = idx.size
     a = idx.copy()
     b = np.empty(n, dtype=np.int64)
@@ -139,7 +140,7 @@ def _descending(phi, idx):
             hi = min(lo + 2 * width, n)
             i, j = lo, mid
             for k in range(lo, hi):
-                if i < mid and (j >= hi or phi[a[i]] >= phi[a[j]]):
+                if i < mid and (j >= hi or sign * key[a[i]] <= sign * key[a[j]]):
                     b[k] = a[i]
                     i += 1
                 else:
@@ -157,7 +158,7 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
     at its top, slope tan_repose); level candidates within reach of each other join into one,
     at their centroid. At most ``budget`` candidates (whole levels, :func:`budget_cut`) are
     looked at; after ``limit`` kept ones the search stops at the next level boundary."""
-    order = _descending(phi, idx)
+    order = stable_order(phi, idx, -1.0)            # highest first
     zs = np.empty(idx.size)
     for k in range(idx.size):
         zs[k] = phi[order[k]]
@@ -313,7 +314,7 @@ def cone_apex(c, floor, cap, total):
             points[j] = c[i] + cap[i]
             change[j] = -1.0
             j += 1
-    order = np.argsort(points, kind="mergesort")
+    order = stable_order(points, np.arange(points.size), 1.0)
     points = points[order]
     change = change[order]
     goal = total - 1e-15 * max(abs(total), 1.0)

@@ -147,4 +147,6 @@ def test_the_candidates_order_is_numpys_stable_descending_sort(seed, n, levels):
     phi = rng.integers(0, levels, 100).astype(float) * 0.01     # many equal heights
     idx = rng.choice(100, n, replace=False).astype(np.int64)
     expected = idx[np.argsort(-phi[idx], kind="stable")]
-    assert np.array_equal(ts_search._descending(phi, idx), expected)
+    assert np.array_equal(ts_search.stable_order(phi, idx, -1.0), expected)
+    ascending = idx[np.argsort(phi[idx], kind="stable")]
+    assert np.array_equal(ts_search.stable_order(phi, idx, 1.0), ascending)
