@@ -1,16 +1,21 @@
-"""The ROS-free GIB simulator core (numpy only; never imports rclpy, nor gib_ros.eval,
-gib_ros.bench or gib_ros.ros).
+"""The ROS-free GIB simulator core (numpy, and numba for the per-frame loops; never imports
+rclpy, nor gib_ros.eval, gib_ros.bench or gib_ros.ros).
 
 The fixed model is a :class:`Scene`; the changing state a :class:`SimState`; one frame is
-:func:`step` (orient -> slide -> collapse -> pour -> settle); :class:`Simulator` is the
-facade over the two. Where each part of the paper lives:
+:func:`step` (orient -> tool -> slide -> collapse -> avalanche -> pour -> settle);
+:class:`Simulator` is the facade over the two. Where each part of the paper lives:
 
 * §II.A container and grid, eq. 1: :mod:`gib_ros.core.container`
 * §II.B orientation and the tilted bottom: :mod:`gib_ros.core.gravity`; the manipulation
-  TS (slide) and pouring over the rim: :mod:`gib_ros.core.manipulation_ts`
+  TS (slide) and pouring over the rim: :mod:`gib_ros.core.manipulation_ts` (its loops:
+  :mod:`gib_ros.core.manipulation_kernels`)
+* §I, §IV cookware (the spatula): :mod:`gib_ros.core.tool`
 * §II.C conventional collapse: :mod:`gib_ros.core.local_collapse`
 * §III proposed collapse (eqs. 2-5; the TS turns an area into the equal-volume cone at the
   angle of repose, or the paper's Gaussians as an option): :mod:`gib_ros.core.ts_collapse`
+  (its loops: :mod:`gib_ros.core.ts_search`)
+* the avalanche (no face steeper than repose against the current gravity):
+  :mod:`gib_ros.core.avalanche`
 * the collapse-model interface and registry: :mod:`gib_ros.core.collapse`,
   :mod:`gib_ros.core.collapse_models`
 * materials: :mod:`gib_ros.core.material`; scenes: :mod:`gib_ros.core.scene`; the state:
