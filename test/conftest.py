@@ -56,3 +56,27 @@ def executor(ros_context):
 def spin_until():
     """``spin_until(executor, predicate, timeout=10.0)``: spin until predicate() holds."""
     return _spin_until
+
+
+# Under mutmut (MUTANT_UNDER_TEST names the mutant) a test that pytest-timeout stopped is a
+# timeout, not a kill: the run exits with mutmut's timeout code, so its report keeps the two
+# apart (setup.cfg, [mutmut]). Outside mutmut this changes nothing.
+MUTMUT_TIMEOUT_EXIT = 36
+_timed_out = []
+
+
+def pytest_sessionstart(session):
+    _timed_out.clear()          # mutmut runs several sessions in one process
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.failed and 'from pytest-timeout' in str(report.longrepr):
+        _timed_out.append(item.nodeid)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if _timed_out and os.environ.get('MUTANT_UNDER_TEST'):
+        session.exitstatus = MUTMUT_TIMEOUT_EXIT
