@@ -444,3 +444,31 @@ def test_a_denormal_film_on_a_steep_bottom_runs_down():
     assert h.sum() == v0
     low = cont.cells.cols == cont.cells.cols.max()       # the low wall (+x lowered)
     assert np.all(h[~low] == 0.0)
+
+
+def test_bottom_and_thresholds_are_those_of_the_state_asked_for():
+    """One Avalanche, several states (a SimState each): each state's own tilted bottom."""
+    av = Avalanche(round_pan(20), TAN)
+    g = gravity_from_quaternion(quaternion_from_tilt(0.0, 20.0))
+    tilted = av.new_state(g)
+    assert np.all(av.bottom() == 0.0)                       # its own state: level
+    assert np.ptp(av.bottom(tilted)) > 0.0
+    assert np.array_equal(av.bottom(tilted), av.bottom(state=tilted))
+    assert not np.array_equal(av.thresholds(tilted), av.thresholds())
+
+
+@pytest.mark.parametrize("where, why", [
+    (np.zeros(3, dtype=bool), "cell mask must have shape"),
+    (np.array([0.5]), "integers in"), (np.array([-1]), "integers in"),
+    ("n", "integers in")])
+def test_wake_refuses_bad_cells_by_name(where, why):
+    av = Avalanche(square(6), TAN)
+    av.step(np.zeros(av.n), 1.0)                            # everything asleep
+    assert av.settled
+    if isinstance(where, str):
+        where = np.array([av.n])                            # one past the last cell
+    with pytest.raises(ValueError, match=r"^where: .*" + why):
+        av.wake(where)
+    assert av.settled                                       # nothing woken
+    av.wake(np.array([0]))
+    assert av.n_awake > 0

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from gib_ros.core import Container, Simulator, gravity_from_quaternion, quaternion_from_tilt
 from gib_ros.core.local_collapse import LocalCollapse
@@ -240,3 +241,98 @@ def test_conventional_rule_moves_material_away_from_the_centre_only():
     grid = cells.scatter(h, np.zeros(grid.shape))
     assert grid.sum() == pytest.approx(0.05)
     assert grid[2, 2] == 0.0 and grid[:, :3].sum() == 0.0 and grid[2, 4] > 0.0
+
+
+def test_conventional_rule_leaves_a_step_exactly_at_the_threshold():
+    """Rule d) is strict (d_s > t moves): a step of exactly t = dx tan(theta) is a slope at
+    the angle of repose, which is stable."""
+    scene = square_scene(n=5)
+    rule = LocalCollapse(scene.container)
+    tan = math.tan(math.radians(30.0))
+    t = scene.container.resolution * tan
+    grid = np.zeros(scene.container.shape)
+    grid[2, 3] = t                             # one step of exactly t next to the centre
+    h = scene.container.cells.gather(grid)
+    before = h.copy()
+    assert rule.relax(h, None, tan, 3) == (0.0, None)
+    assert np.array_equal(h, before)
+    grid[2, 3] = t * (1.0 + 1e-9)              # just past it: it moves
+    h = scene.container.cells.gather(grid)
+    assert rule.relax(h, None, tan, 3)[0] > 0.0
+
+
+@pytest.mark.parametrize("where", ["last", "first"])
+def test_conventional_rule_takes_nothing_from_a_cell_that_is_no_neighbour(where):
+    """A heap in an outermost cell (the first or last in scan order) stays: nothing lies
+    further from the centre, and a missing neighbour (the centre line) is no source."""
+    scene = square_scene(n=5)
+    rule = LocalCollapse(scene.container)
+    h = np.zeros(scene.container.n_cells)
+    h[-1 if where == "last" else 0] = 0.05
+    before = h.copy()
+    assert rule.relax(h, None, math.tan(math.radians(30.0)), 4) == (0.0, None)
+    assert np.array_equal(h, before)
+
+
+@pytest.mark.parametrize("passes", [1, 3])
+def test_conventional_passes_option_sets_the_passes_per_frame(passes):
+    """collapse_options passes (§II.C) is what a frame runs: reported as the event's steps,
+    and one pass moves a spike less than three."""
+    spec = {"collapse_model": "local", "avalanche": False, "resolution": 0.01,
+            "initial": {"preset": "spike", "volume": 2e-4}}
+    sim = Simulator({**spec, "collapse_options": {"passes": passes}})
+    res = sim.step()
+    assert [e.steps for e in res.events] == [passes]
+    if passes == 1:
+        more = Simulator({**spec, "collapse_options": {"passes": 3}})
+        assert more.step().collapsed_volume > res.collapsed_volume
+
+
+def test_a_ts_that_ends_exactly_level_lowers_the_energy():
+    """E(t) is convex: a slope of 0 at t = 1 (the TS lands exactly on the level) still means
+    E fell all along (the lowers_energy docstring's "<= 0")."""
+    h = np.array([1.0, 0.0])
+    delta = np.array([-0.5, 0.5])
+    assert TSCollapse.lowers_energy(h, None, delta)
+    assert TSCollapse.lowers_energy(h, np.array([0.25, 0.25]), delta)
+    assert not TSCollapse.lowers_energy(h, None, -delta)          # uphill
+
+
+def test_a_ts_with_nowhere_to_put_the_material_changes_nothing():
+    from gib_ros.core.ts_collapse import apply_surface
+    h = np.array([0.2, 0.1, 0.0])
+    assert apply_surface(h, np.array([-0.1, -0.05, 0.0])) == 0.0       # only takes
+    assert apply_surface(h, np.array([0.0, 0.0, 0.3])) == 0.0          # only gives
+    assert h.tolist() == [0.2, 0.1, 0.0]
+    assert apply_surface(h, np.array([-0.4, 0.0, 0.1])) == pytest.approx(0.2)   # held: 0.2
+    assert h == pytest.approx([0.0, 0.1, 0.2]) and h.min() >= 0.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), n_marked=st.integers(1, 400),
+       n_idx=st.integers(1, 200), radius=st.floats(0.0, 0.08))
+def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, n_marked, n_idx, radius):
+    """TSCollapse._within: few pairs, exactly "a marked cell within radius"; many pairs, the
+    enclosing square of the summed-area table, which holds the disc (it errs on the side
+    of waiting) and reaches no further than one cell past the square of the radius."""
+    scene = Scene.from_dict({"container": {"shape": "polygon", "vertices": [
+        [-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]}, "resolution": 0.01,
+        "initial": {"preset": "none"}})
+    ts = scene.collapse
+    cells, dx = scene.container.cells, scene.container.resolution
+    rng = np.random.default_rng(seed)
+    mask = np.zeros(cells.n, dtype=bool)
+    mask[rng.choice(cells.n, size=min(n_marked, cells.n), replace=False)] = True
+    idx = rng.choice(cells.n, size=min(n_idx, cells.n), replace=False)
+    r = np.full(idx.size, radius)
+    got = ts._within(idx, r, mask)
+    dxm = np.abs(cells.x[idx, None] - cells.x[mask])
+    dym = np.abs(cells.y[idx, None] - cells.y[mask])
+    disc = (dxm ** 2 + dym ** 2 <= radius * radius).any(axis=1)
+    if idx.size * mask.sum() <= 20_000:
+        assert np.array_equal(got, disc)
+    else:
+        assert not (disc & ~got).any()                              # holds the disc
+        reach = (math.ceil(radius / dx) + 0.5) * dx
+        square = ((dxm <= reach) & (dym <= reach)).any(axis=1)
+        assert not (got & ~square).any()

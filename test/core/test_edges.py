@@ -1,11 +1,11 @@
-"""Edges of the core that the mutation run found unpinned: tipping over, the config search
-order, the paper's Gaussian TS."""
+"""Edges of the core that the mutation runs found unpinned: tipping over (full or empty), the
+config search order and its message, the paper's Gaussian TS, the event dicts, short_repr."""
 import sys
 
 import numpy as np
 import pytest
 
-from gib_ros.core import SpillEvent, Simulator, config_files
+from gib_ros.core import CollapseEvent, SpillEvent, Simulator, config_files
 from gib_ros.core.gravity import TIPPED_OVER_DEG, tilt_angle_deg
 
 
@@ -66,3 +66,51 @@ def test_the_papers_gaussian_ts_collapses_a_spike_and_keeps_the_volume():
     assert gauss.heights.max() < 0.2 * top
     assert gauss.heights.max() > 2.0 * cone.heights.max()
     assert np.count_nonzero(gauss.heights) > np.count_nonzero(cone.heights)
+
+
+def test_tipping_an_empty_container_reports_no_spill():
+    sim = Simulator({"initial": {"preset": "none"}})
+    res = sim.step(gravity=(0.0, 0.0, 1.0))
+    assert res.events == [] and res.spilled_volume == 0.0 and not res.moved
+    assert sim.spilled == 0.0 and sim.settled
+
+
+def test_event_dicts_share_their_keys_and_are_json_ready():
+    """A spill event's dict has a collapse event's keys plus total_spilled; a missing or
+    non-finite ratio is None (the conventional model has no R)."""
+    import json
+    base = dict(x=0.1, y=-0.2, apex_height=0.05, radius=0.02, volume=1e-6, steps=3,
+                model="local")
+    local = CollapseEvent(ratio=None, **base).to_dict()
+    assert local["ratio"] is None and local["kind"] == "collapse"
+    assert {**base, "ratio": None, "kind": "collapse"} == local
+    for bad in (float("nan"), float("inf")):
+        assert CollapseEvent(ratio=bad, **base).to_dict()["ratio"] is None
+    assert CollapseEvent(ratio=0.5, **base).to_dict()["ratio"] == 0.5
+    spill = SpillEvent(volume=2e-6, total_spilled=3e-6, model="ts").to_dict()
+    assert set(spill) == set(local) | {"total_spilled"}
+    assert spill["kind"] == "spill" and spill["steps"] == 1
+    assert all(spill[k] is None for k in ("x", "y", "apex_height", "radius", "ratio"))
+    json.dumps(local, allow_nan=False)
+    json.dumps(spill, allow_nan=False)
+
+
+def test_a_config_file_with_no_config_directory_at_all_says_so(monkeypatch):
+    monkeypatch.setattr(config_files, "config_dirs", lambda: [])
+    with pytest.raises(FileNotFoundError, match=r"'x\.yaml'.*\(no config directory found\)$"):
+        config_files.config_path("x.yaml")
+
+
+def test_short_repr_cuts_long_values_to_the_limit_and_survives_a_bad_repr():
+    from gib_ros.core.validate import short_repr
+
+    class Hostile:
+        def __repr__(self):
+            raise RuntimeError("no")
+
+    assert short_repr([1, 2]) == "[1, 2]"
+    assert short_repr("a" * 8, limit=10) == repr("a" * 8)           # exactly 10: kept
+    cut = short_repr("a" * 9, limit=10)
+    assert cut == "'aaaaaa..." and len(cut) == 10
+    assert len(short_repr(list(range(1000)))) == 80
+    assert short_repr(Hostile()) == "<Hostile>"

@@ -12,7 +12,7 @@ from gib_ros.core import (Container, Scene, SceneError, Simulator, load_material
                           material_from)
 from gib_ros.core.container import MAX_GRID_CELLS, regular_polygon
 from gib_ros.core.gravity import gravity_from_quaternion, unit_gravity
-from gib_ros.core.material import Material
+from gib_ros.core.material import MAX_VISCOSITY, Material
 from gib_ros.core.scene import DEFAULTS, INITIAL_VOLUME, MIN_CELLS_ACROSS
 from gib_ros.core.validate import (finite_number, gravity_vector, orientation_quaternion,
                                    time_step, vector2)
@@ -359,3 +359,55 @@ def test_a_missing_config_file_names_where_it_looked(monkeypatch, tmp_path):
     monkeypatch.setattr(config_files, "config_dirs", lambda: [tmp_path])
     with pytest.raises(FileNotFoundError, match=str(tmp_path)):
         config_files.config_path("nope.yaml")
+
+
+@pytest.mark.parametrize("field, value, ok", [
+    ("angle_of_repose_deg", 0.0, False), ("angle_of_repose_deg", 1e-9, True),
+    ("angle_of_repose_deg", 90.0, False), ("angle_of_repose_deg", 89.9, True),
+    ("friction_angle_deg", 0.0, True), ("friction_angle_deg", 90.0, False),
+    ("bulk_density", 0.0, False), ("bulk_density", 1e-6, True),
+    ("viscosity", 0.0, False), ("viscosity", MAX_VISCOSITY, True),
+    ("viscosity", MAX_VISCOSITY * (1 + 1e-9), False)])
+def test_material_ranges_are_open_or_closed_as_documented(field, value, ok):
+    """Material's docstring: repose (0, 90), friction [0, 90), density > 0, viscosity
+    (0, MAX_VISCOSITY]; a refusal names the field and shows the value."""
+    if ok:
+        assert getattr(Material(**{field: value}), field) == value
+        return
+    with pytest.raises(SceneError) as err:
+        Material(**{field: value})
+    assert err.value.field == f"material.{field}" and str(value) in err.value.reason
+
+
+def test_a_material_name_must_be_a_string_and_the_message_shows_it():
+    with pytest.raises(SceneError, match=r"^material\.name: must be a string, got 5$"):
+        Material(name=5)
+
+
+def test_a_scene_and_a_material_rebuild_from_their_dicts():
+    scene = Scene.from_dict({"resolution": 0.02, "collapse_model": "local",
+                             "initial": {"preset": "spike", "volume": 2e-4}})
+    d = scene.to_dict()
+    assert d["resolution"] == 0.02 and d["collapse_model"] == "local"
+    again = Scene.from_dict(d)
+    assert again.container.shape == scene.container.shape
+    assert np.array_equal(again.initial, scene.initial)
+    assert again.to_dict() == d and d is not scene.spec
+    m = scene.material
+    assert Material(**m.to_dict()) == m and m.to_dict()["name"] == m.name
+
+
+def test_set_heights_names_the_heights_and_takes_nested_lists():
+    sim = Simulator({"resolution": 0.02})
+    shape = sim.container.shape
+    for bad, why in ((np.full(shape, np.nan), "NaN"), (-np.ones(shape), "negative"),
+                     (np.zeros((2, 2)), "shape"), ([["a"]], "array of numbers")):
+        with pytest.raises(SceneError) as err:
+            sim.set_heights(bad)
+        assert err.value.field == "heights" and why in err.value.reason
+    huge = np.where(sim.container.mask, 1e308, 0.0)
+    with pytest.raises(SceneError, match=r"^heights: is too large: the volume"):
+        sim.set_heights(huge)
+    flat = np.where(sim.container.mask, 0.01, 0.0)
+    sim.set_heights(flat.tolist())
+    assert sim.volume == pytest.approx(0.01 * sim.container.n_cells * sim.container.cell_area)

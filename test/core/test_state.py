@@ -121,3 +121,27 @@ def test_options_are_validated_and_named(model):
     for bad in (0, -1, 1.5, "3", True, float("nan")):
         with pytest.raises(Exception, match=rf"^collapse_options.{knob}: "):
             Scene.from_dict({"collapse_model": model, "collapse_options": {knob: bad}})
+
+
+@pytest.mark.parametrize("a, b, same", [
+    ({"preset": "spike", "volume": 3e-4}, {"preset": "spike", "volume": 3e-4}, True),
+    ({"preset": "spike", "volume": 3e-4}, {"preset": "spike", "volume": 2e-4}, False),
+    ({"preset": "spike"}, {"preset": "spike", "volume": 3e-4}, False),
+    (np.ones((2, 3)), np.ones((2, 3)), True),
+    (np.ones((2, 3)), np.ones((3, 2)), False),
+    (np.ones((2, 3)), np.zeros((2, 3)), False),
+    (np.ones(3), [1.0, 1.0, 1.0], False),
+    ([1.0, 1.0, 1.0], np.ones(3), False),
+    ({"heights": np.ones(3)}, {"heights": np.ones(3)}, True),
+    ({"heights": np.ones(3)}, {"heights": [1.0, 1.0, 1.0]}, False),
+    ([[0.0, 1.0], [2.0, 3.0]], [[0.0, 1.0], [2.0, 3.0]], True),
+    ([[0.0, 1.0], [2.0, 3.0]], [[0.0, 1.0], [2.0, 4.0]], False),
+    ([0.0, 1.0], [0.0, 1.0, 2.0], False),
+    ([0.0, 1.0, 2.0], [0.0, 1.0], False),
+    ("pile.npy", "pile.npy", True), ("pile.npy", "other.npy", False),
+    (1, 1.0, False), (None, None, True), (None, {"preset": "none"}, False)])
+def test_same_source_says_whether_two_initial_specs_name_the_same_heights(a, b, same):
+    """What carry_state keeps the heights on (arrays compared by value, types must match)."""
+    from gib_ros.core.state import same_source
+    assert same_source(a, b) is same
+    assert same_source(b, a) is same

@@ -112,3 +112,31 @@ def test_message_builders_survive_serialization(build):
     if hasattr(msg, 'pose'):
         o = msg.pose.orientation
         assert all(type(c) is float for c in (o.x, o.y, o.z, o.w))
+
+
+def test_grid_info_is_enough_to_place_and_weigh_the_field(sim):
+    """A gib/height_field consumer rebuilds cell centres, the mask and the volume from
+    gib/grid_info alone (the payload round-trips through strict JSON)."""
+    info = json.loads(convert.to_json(convert.grid_info_dict(sim, 'pan', 30)))
+    c = sim.container
+    a = convert.height_field_array(sim)
+    assert (info['height'], info['width']) == a.shape
+    assert info['frame_id'] == 'pan' and info['rate_hz'] == 30.0
+    assert info['encoding'] == convert.ENCODING and info['resolution'] == c.resolution
+    assert info['origin'] == [float(c.origin[0]), float(c.origin[1])]
+    assert np.array_equal(np.array(info['polygon']), np.asarray(c.vertices, dtype=float))
+    assert info['n_cells'] == int(np.count_nonzero(~np.isnan(a))) == c.n_cells
+    assert info['wall_height'] == c.wall_height
+    assert info['material'] == {'name': sim.material.name,
+                                'angle_of_repose_deg': sim.material.angle_of_repose_deg}
+    assert info['collapse_model'] == sim.collapse_model
+    assert info['initial_volume'] == pytest.approx(
+        convert.field_volume(a, info['resolution']), rel=1e-6)
+
+
+def test_an_event_without_a_kind_is_a_collapse():
+    class Ev:
+        def to_dict(self):
+            return {'x': 0.0, 'volume': 1e-6}
+    d = convert.collapse_event_dict(Ev(), 3, 1.5)
+    assert d == {'x': 0.0, 'volume': 1e-6, 'kind': 'collapse', 'id': 3, 'stamp': 1.5}

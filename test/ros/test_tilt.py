@@ -1,6 +1,5 @@
-"""The bridge's pure parts: stdin line forms, the core's tilt maths it uses (robust
-directions, the clamp, the yaw-free orientation), the Imu filter, the pace, and reading
-stdin bytes whatever they are."""
+"""The bridge's pure parts: stdin line forms, the Imu filter, the pace, and reading stdin
+bytes whatever they are (the core's tilt maths they use: test/core/test_gravity.py)."""
 import math
 import re
 
@@ -11,7 +10,7 @@ from hypothesis import strategies as st
 
 from gib_ros.core import gravity_from_quaternion, quaternion_from_tilt, tilt_from_gravity
 from gib_ros.core.gravity import (STANDARD_GRAVITY, clamp_tilt, quaternion_from_gravity,
-                                  tilt_angle_deg, unit_direction)
+                                  tilt_angle_deg)
 from gib_ros.ros import tilt
 
 
@@ -74,59 +73,6 @@ def test_roll_pitch_lines_mean_the_cores_angles(roll, pitch):
                                                                            abs=1e-6)
     assert g == pytest.approx(gravity_from_quaternion(*quaternion_from_tilt(roll, pitch)),
                               abs=1e-12)
-
-
-_finite = st.floats(allow_nan=False, allow_infinity=False)
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.tuples(_finite, _finite, _finite).filter(any))
-def test_unit_direction_of_any_finite_vector(v):
-    u = unit_direction(v)
-    assert math.fsum(c * c for c in u) == pytest.approx(1.0)
-    k = int(np.argmax(np.abs(v)))
-    for i in range(3):            # ratios to the largest component, computed without overflow
-        assert u[i] / u[k] == pytest.approx(v[i] / v[k], abs=1e-12)
-    scale = 2.0 ** 40 if max(abs(c) for c in v) < 1e250 else 2.0 ** -40
-    assert unit_direction([c * scale for c in v]) == pytest.approx(u, abs=1e-12)
-
-
-@pytest.mark.parametrize('v', [(0.0, 0.0, 0.0), (float('nan'), 0.0, 1.0),
-                               (0.0, float('inf'), 1.0), (1.0, 2.0), ('a', 0, 1), None])
-def test_unit_direction_refuses(v):
-    with pytest.raises(ValueError):
-        unit_direction(v)
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.tuples(_finite, _finite, _finite).filter(any), st.floats(0.0, 90.0))
-def test_clamp_limits_the_tilt_and_keeps_its_direction(g, limit):
-    c = clamp_tilt(g, limit)
-    u = unit_direction(g)
-    assert np.linalg.norm(c) == pytest.approx(1.0)
-    assert tilt_angle_deg(c) <= limit + 1e-6
-    if tilt_angle_deg(u) <= limit:
-        assert c == pytest.approx(u)
-    elif math.hypot(u[0], u[1]) > 1e-9 and limit > 1e-3:
-        assert tilt_angle_deg(c) == pytest.approx(limit, abs=1e-6)
-        h = math.hypot(c[0], c[1])            # same horizontal direction
-        assert (c[0] / h, c[1] / h) == pytest.approx(
-            (u[0] / math.hypot(u[0], u[1]), u[1] / math.hypot(u[0], u[1])), abs=1e-6)
-
-
-def test_clamp_of_an_upside_down_container():
-    assert tilt_angle_deg(clamp_tilt((0.0, 0.0, 1.0), 45.0)) == pytest.approx(45.0)
-    assert clamp_tilt((0.0, 0.0, -3.0), 0.0) == pytest.approx((0.0, 0.0, -1.0))
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.tuples(_finite, _finite, _finite).filter(any))
-def test_orientation_has_the_gravity_and_no_yaw(g):
-    q = quaternion_from_gravity(g)
-    assert all(type(c) is float for c in q)           # message fields need Python floats
-    assert math.fsum(c * c for c in q) == pytest.approx(1.0)
-    assert q[2] == 0.0                                # yaw-free
-    assert gravity_from_quaternion(*q) == pytest.approx(unit_direction(g), abs=1e-9)
 
 
 def test_accel_and_angle_forms_agree():
