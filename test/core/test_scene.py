@@ -411,3 +411,23 @@ def test_set_heights_names_the_heights_and_takes_nested_lists():
     flat = np.where(sim.container.mask, 0.01, 0.0)
     sim.set_heights(flat.tolist())
     assert sim.volume == pytest.approx(0.01 * sim.container.n_cells * sim.container.cell_area)
+
+
+def test_no_initial_heights_is_an_empty_container():
+    assert not Scene.from_dict({"initial": None}).initial.any()
+
+
+def test_a_preset_that_covers_no_cell_is_refused_by_name():
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"initial": {"preset": "column", "radius": 1e-5,
+                                     "centre": [0.0025, 0.0025]}})
+    assert err.value.field == "initial" and "column preset covers no cell" in err.value.reason
+
+
+def test_the_ratio_tolerance_option_decides_which_piles_collapse():
+    """§III.E: an area collapses when R < 1 - ratio_tolerance; a pile at 48 degrees
+    (repose 40) has R about 0.87."""
+    spec = {"avalanche": False, "initial": {"preset": "pile", "volume": 3e-4, "angle_deg": 48}}
+    strict = Simulator({**spec, "collapse_options": {"ratio_tolerance": 0.01}}).step()
+    lax = Simulator({**spec, "collapse_options": {"ratio_tolerance": 0.3}}).step()
+    assert [e.ratio > 0.7 for e in strict.events] == [True] and lax.events == []
