@@ -465,6 +465,7 @@ def test_wake_refuses_bad_cells_by_name(where, why):
     av = Avalanche(square(6), TAN)
     av.step(np.zeros(av.n), 1.0)                            # everything asleep
     assert av.settled
+    assert av.step(np.zeros(av.n), 0.5) == 0.0 and (av.substeps, av.elapsed) == (0, 0.0)
     if isinstance(where, str):
         where = np.array([av.n])                            # one past the last cell
     with pytest.raises(ValueError, match=r"^where: .*" + why):
@@ -472,3 +473,20 @@ def test_wake_refuses_bad_cells_by_name(where, why):
     assert av.settled                                       # nothing woken
     av.wake(np.array([0]))
     assert av.n_awake > 0
+
+
+def test_step_returns_the_volume_moved_in_cubic_metres():
+    """Every flux leaves one cell and enters another: the volume moved is at least half the
+    L1 change of the heights (times the cell area) and at most the volume times the
+    substeps; a wrong h says what it got."""
+    c = square(10)
+    av = Avalanche(c, TAN)
+    h = np.zeros(av.n)
+    h[av.n // 2] = 0.02
+    before = h.copy()
+    moved = av.step(h, 0.02)
+    dA = c.resolution ** 2
+    assert 0.5 * np.abs(h - before).sum() * dA <= moved * (1 + 1e-12)
+    assert moved <= before.sum() * dA * av.substeps
+    with pytest.raises(ValueError, match=r"^h: .*float32 \(3,\)"):
+        av.step(np.zeros(3, dtype=np.float32), 0.02)

@@ -431,3 +431,44 @@ def test_the_ratio_tolerance_option_decides_which_piles_collapse():
     strict = Simulator({**spec, "collapse_options": {"ratio_tolerance": 0.01}}).step()
     lax = Simulator({**spec, "collapse_options": {"ratio_tolerance": 0.3}}).step()
     assert [e.ratio > 0.7 for e in strict.events] == [True] and lax.events == []
+
+
+@pytest.mark.parametrize("volume", [0.0, -1e-4])
+def test_a_preset_volume_must_be_positive(volume):
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"initial": {"preset": "pile", "volume": volume}})
+    assert err.value.field == "initial.volume" and "> 0" in err.value.reason
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+def test_the_avalanche_switch_must_be_a_boolean(value):
+    with pytest.raises(SceneError, match=r"^avalanche: must be true or false, got ") as err:
+        Scene.from_dict({"avalanche": value})
+    assert err.value.field == "avalanche" and repr(value) in str(err.value)
+
+
+def test_a_too_coarse_grid_says_the_coarsest_resolution_that_works():
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"container": {"shape": "polygon", "vertices": SQUARE},
+                         "resolution": 0.1})
+    assert err.value.field == "resolution"
+    assert err.value.reason.endswith(f"<= {0.2 / MIN_CELLS_ACROSS:.4g} m")
+
+
+def test_an_unreadable_heights_file_is_named_with_its_path(tmp_path):
+    bad = tmp_path / "broken.npy"
+    bad.write_bytes(b"not an array")
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"initial": str(bad)})
+    assert err.value.field == "initial_heights" and repr(str(bad)) in err.value.reason
+
+
+def test_material_presets_from_a_given_file(tmp_path):
+    path = tmp_path / "materials.yaml"
+    path.write_text("grit:\n  angle_of_repose_deg: 35.0\n  friction_angle_deg: 25.0\n")
+    presets = load_material_presets(path)
+    assert list(presets) == ["grit"] and presets["grit"].angle_of_repose_deg == 35.0
+    assert presets["grit"].name == "grit"
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert load_material_presets(empty) == {}
