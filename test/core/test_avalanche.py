@@ -490,3 +490,31 @@ def test_step_returns_the_volume_moved_in_cubic_metres():
     assert moved <= before.sum() * dA * av.substeps
     with pytest.raises(ValueError, match=r"^h: .*float32 \(3,\)"):
         av.step(np.zeros(3, dtype=np.float32), 0.02)
+
+
+@settings(max_examples=80, deadline=None)
+@given(roll=st.floats(-60.0, 60.0), pitch=st.floats(-60.0, 60.0), theta=st.floats(5.0, 80.0))
+def test_thresholds_are_the_largest_stable_drop_against_true_horizontal(roll, pitch, theta):
+    """repose_thresholds: at T every pair is stable by both readings (the face's angle
+    with true horizontal, asin(u_z dphi / |P_i - P_j|) <= theta, and dphi <= d tan theta),
+    and just above T one of them fails."""
+    g = gravity_from_quaternion(quaternion_from_tilt(roll, pitch))
+    u = -np.asarray(g)
+    if u[2] <= math.cos(math.radians(89.0)):
+        return
+    dx, tan_t = 0.01, math.tan(math.radians(theta))
+    sin_t = math.sin(math.radians(theta))
+    thr = repose_thresholds(u, dx, tan_t)
+
+    def stable(dphi, d, db):
+        return (u[2] * dphi <= sin_t * math.hypot(d, dphi - db) * (1 + 1e-12) + 1e-18
+                and dphi <= d * tan_t * (1 + 1e-12))
+
+    for o, (dr, dc) in enumerate(OFFSETS):
+        d = math.hypot(dr, dc) * dx
+        db = -(u[0] * dc + u[1] * dr) * dx / u[2]
+        t = thr[o]
+        assert t > 0.0
+        if math.isfinite(t):
+            assert stable(t, d, db)
+            assert not stable(t * (1 + 1e-6) + 1e-15, d, db)

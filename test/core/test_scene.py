@@ -472,3 +472,18 @@ def test_material_presets_from_a_given_file(tmp_path):
     empty = tmp_path / "empty.yaml"
     empty.write_text("")
     assert load_material_presets(empty) == {}
+
+
+def test_vertices_as_a_flat_numpy_array_are_pairs():
+    flat = np.array(SQUARE, dtype=float).reshape(-1)
+    a = Scene.from_dict({"container": {"shape": "polygon", "vertices": flat}, "resolution": 0.01})
+    assert a.container.n_cells == 400
+    assert np.array_equal(a.container.vertices, np.array(SQUARE))
+
+
+def test_too_many_vertices_are_refused_by_name():
+    from gib_ros.core.container import MAX_POLYGON_SIDES, polygon_vertices
+    for many in ([0.0] * (2 * MAX_POLYGON_SIDES + 2), [[0.0, 0.0]] * (MAX_POLYGON_SIDES + 1)):
+        with pytest.raises(SceneError, match="more than") as err:
+            polygon_vertices(many)
+        assert err.value.field == "container.vertices"
