@@ -487,3 +487,63 @@ def test_too_many_vertices_are_refused_by_name():
         with pytest.raises(SceneError, match="more than") as err:
             polygon_vertices(many)
         assert err.value.field == "container.vertices"
+
+
+@pytest.mark.parametrize("vertices, reason", [
+    ([[0, 0], [1, 0], [float("nan"), 1]], "contains a NaN or infinite coordinate"),
+    ([[0, 0], [1, 0], [2, 0]], "is degenerate: the polygon has no area"),
+    ([[0, 0], [0.2, 0], [0.05, 0.05], [0.2, 0.2], [0, 0.2]], "is not convex"),
+    ([[math.cos(a), math.sin(a)] for a in np.arange(5) * 4 * math.pi / 5],
+     "is not a simple convex polygon (it winds more than once)"),
+    (np.zeros((4, 3)), "must be a list of [x, y] pairs, got an array of shape (4, 3)"),
+    ([0.0, 0.0, 1.0, 0.0, 1.0], "must be a flat list of an even count of numbers"),
+    ([[0, 0], [1, 0], "x"], "must be a list of [x, y] pairs of numbers in metres (or a flat "
+                            "list of an even count of numbers); item 2 is 'x'")])
+def test_a_bad_polygon_says_what_is_wrong_with_it(vertices, reason):
+    with pytest.raises(SceneError) as err:
+        Container.build(vertices, 0.04, 0.01)
+    assert err.value.field == "container.vertices" and err.value.reason.startswith(reason)
+
+
+def test_a_convex_polygon_with_a_vertex_on_an_edge_is_accepted():
+    c = Container.build([[0, 0], [0.1, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], 0.04, 0.01)
+    assert c.n_cells == 400
+
+
+def test_the_centre_is_the_polygons_centroid_wherever_it_lies():
+    """The centre (§II.C's "container centre", the pivot of the tilted bottom) is the area
+    centroid, not the origin nor the box centre."""
+    tri = Container.build([[0.1, 0.2], [0.4, 0.2], [0.1, 0.5]], 0.04, 0.005)
+    assert tri.centre == pytest.approx((0.2, 0.3), abs=1e-12)
+    box = Container.build([[0.3, -0.1], [0.5, -0.1], [0.5, 0.0], [0.3, 0.0]], 0.04, 0.01)
+    assert box.centre == pytest.approx((0.4, -0.05), abs=1e-12)
+    xs, ys = box.cells.x, box.cells.y                    # the grid covers the box, centred
+    assert box.n_cells == 200
+    assert (xs.min(), xs.max(), ys.min(), ys.max()) == pytest.approx(
+        (0.305, 0.495, -0.095, -0.005), abs=1e-12)
+
+
+def test_a_containers_arrays_are_read_only():
+    c = Container.build(SQUARE, 0.04, 0.01)
+    for arr in (c.vertices, c.mask, c.x, c.y):
+        with pytest.raises(ValueError):
+            arr.flat[0] = arr.flat[0]
+
+
+def test_the_range_a_number_must_lie_in_is_spelled_out():
+    for kwargs, text in (({}, "a finite number"), ({"lo": 0.0}, "a finite number >= 0"),
+                         ({"lo": 0.0, "lo_open": True}, "a finite number > 0"),
+                         ({"hi": 5.0}, "a finite number <= 5"),
+                         ({"hi": 5.0, "hi_open": True}, "a finite number < 5"),
+                         ({"lo": 0.0, "hi": 90.0}, "a finite number in [0, 90]"),
+                         ({"lo": 0.0, "hi": 90.0, "lo_open": True, "hi_open": True},
+                          "a finite number in (0, 90)"),
+                         ({"lo": 1, "hi": 9, "integer": True}, "a whole number in [1, 9]")):
+        with pytest.raises(SceneError, match=r"^f: must be (.*), got ") as err:
+            finite_number("f", float("nan"), **kwargs)
+        assert err.value.reason == f"must be {text}, got nan"
+    assert finite_number("f", 90, lo=0, hi=90) == 90.0 and finite_number("f", 0, lo=0) == 0.0
+    for bad, got in (([1], "list [1]"), (10 ** 400, "a number too large for a float")):
+        with pytest.raises(SceneError) as err:
+            finite_number("f", bad)
+        assert err.value.reason == f"must be a finite number, got {got}"
