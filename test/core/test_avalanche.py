@@ -518,3 +518,13 @@ def test_thresholds_are_the_largest_stable_drop_against_true_horizontal(roll, pi
         if math.isfinite(t):
             assert stable(t, d, db)
             assert not stable(t * (1 + 1e-6) + 1e-15, d, db)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"tan_repose": "x"}, r"^tan_repose: must be a number, got 'x'$"),
+    ({"tan_repose": -1.0}, r"^tan_repose: must be a finite number > 0, got -1\.0$"),
+    ({"tan_repose": TAN, "speed_coefficient": 0.0},
+     r"^speed_coefficient: must be a finite number > 0, got 0\.0$")])
+def test_bad_avalanche_parameters_are_refused_by_name(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Avalanche(square(4), **kwargs)

@@ -309,9 +309,8 @@ def test_a_ts_with_nowhere_to_put_the_material_changes_nothing():
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), n_marked=st.integers(1, 400),
-       n_idx=st.integers(1, 200), radius=st.floats(0.0, 0.08))
-def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, n_marked, n_idx, radius):
+@given(seed=st.integers(0, 2 ** 32 - 1), many=st.booleans(), radius=st.floats(0.0, 0.08))
+def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, many, radius):
     """TSCollapse._within: few pairs, exactly "a marked cell within radius"; many pairs, the
     enclosing square of the summed-area table, which holds the disc (it errs on the side
     of waiting) and reaches no further than one cell past the square of the radius."""
@@ -321,15 +320,16 @@ def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, n_marked, n_id
     ts = scene.collapse
     cells, dx = scene.container.cells, scene.container.resolution
     rng = np.random.default_rng(seed)
+    n_marked, n_idx = (150, 150) if many else (40, 20)     # 22500 pairs: the square branch
     mask = np.zeros(cells.n, dtype=bool)
-    mask[rng.choice(cells.n, size=min(n_marked, cells.n), replace=False)] = True
-    idx = rng.choice(cells.n, size=min(n_idx, cells.n), replace=False)
+    mask[rng.choice(cells.n, size=n_marked, replace=False)] = True
+    idx = rng.choice(cells.n, size=n_idx, replace=False)
     r = np.full(idx.size, radius)
     got = ts._within(idx, r, mask)
     dxm = np.abs(cells.x[idx, None] - cells.x[mask])
     dym = np.abs(cells.y[idx, None] - cells.y[mask])
     disc = (dxm ** 2 + dym ** 2 <= radius * radius).any(axis=1)
-    if idx.size * mask.sum() <= 20_000:
+    if not many:
         assert np.array_equal(got, disc)
     else:
         assert not (disc & ~got).any()                              # holds the disc

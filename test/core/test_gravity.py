@@ -127,3 +127,21 @@ def test_a_bad_orientation_says_what_an_orientation_is(q):
     with pytest.raises(ValueError, match=r'^orientation.*quaternion') as err:
         gravity_from_quaternion(q)
     assert 'None' not in str(err.value)
+
+
+def test_the_tilted_bottom_pivots_about_the_centre_in_either_form():
+    """bottom_elevation: b = 0 at the container's centre (off the origin here); the grid
+    form ((ny, nx) from the 1-D axes) is the cells' form laid out on the grid."""
+    from gib_ros.core import Container
+    from gib_ros.core.gravity import bottom_elevation, quaternion_from_tilt
+    c = Container.build([[0.3, -0.1], [0.5, -0.1], [0.5, 0.0], [0.3, 0.0]], 0.05, 0.01)
+    g = gravity_from_quaternion(quaternion_from_tilt(20.0, -10.0))
+    cx, cy = c.centre
+    assert bottom_elevation(g, np.array([cx]), np.array([cy]), c.centre, vectors=True) == \
+        pytest.approx([0.0], abs=1e-15)
+    xs, ys = c.grid_xy()
+    grid = bottom_elevation(g, xs[0], ys[:, 0], c.centre)
+    assert grid.shape == c.shape
+    cells = bottom_elevation(g, c.cells.x, c.cells.y, c.centre, vectors=True)
+    assert np.allclose(c.cells.gather(grid), cells, atol=1e-15)
+    assert np.ptp(cells) > 0.0

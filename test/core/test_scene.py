@@ -547,3 +547,10 @@ def test_the_range_a_number_must_lie_in_is_spelled_out():
         with pytest.raises(SceneError) as err:
             finite_number("f", bad)
         assert err.value.reason == f"must be a finite number, got {got}"
+
+
+def test_a_bad_gravity_says_what_a_gravity_is():
+    sim = Simulator({"resolution": 0.02})
+    for bad in ("x", (0.0, 1.0), (0.0, float("nan"), -1.0)):
+        with pytest.raises(ValueError, match=r"^gravity must be 3 finite numbers \(x, y, z\)"):
+            sim.step(gravity=bad)

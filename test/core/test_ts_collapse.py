@@ -89,8 +89,10 @@ def test_a_rim_area_that_cannot_hold_its_volume_drops_the_cap():
 
 
 def test_two_separate_piles_collapse_at_once_and_both_own_their_area():
-    scene = square_scene(spikes((10, 10), (30, 30), height=0.03),
-                         collapse_options={"steps": 4, "pace": "frames"})
+    """Two piles of different heights (two levels) start in the same frame
+    (MAX_SURFACES_PER_FRAME = 2) and each owns its area while it runs."""
+    heights = spikes((10, 10), height=0.03) + spikes((30, 30), height=0.028)
+    scene = square_scene(heights, collapse_options={"steps": 4, "pace": "frames"})
     state = SimState.initial(scene)
     top = state.h.max()
     res = step(scene, state)
