@@ -444,3 +444,87 @@ def test_a_denormal_film_on_a_steep_bottom_runs_down():
     assert h.sum() == v0
     low = cont.cells.cols == cont.cells.cols.max()       # the low wall (+x lowered)
     assert np.all(h[~low] == 0.0)
+
+
+def test_bottom_and_thresholds_are_those_of_the_state_asked_for():
+    """One Avalanche, several states (a SimState each): each state's own tilted bottom."""
+    av = Avalanche(round_pan(20), TAN)
+    g = gravity_from_quaternion(quaternion_from_tilt(0.0, 20.0))
+    tilted = av.new_state(g)
+    assert np.all(av.bottom() == 0.0)                       # its own state: level
+    assert np.ptp(av.bottom(tilted)) > 0.0
+    assert np.array_equal(av.bottom(tilted), av.bottom(state=tilted))
+    assert not np.array_equal(av.thresholds(tilted), av.thresholds())
+
+
+@pytest.mark.parametrize("where, why", [
+    (np.zeros(3, dtype=bool), "cell mask must have shape"),
+    (np.array([0.5]), "integers in"), (np.array([-1]), "integers in"),
+    ("n", "integers in")])
+def test_wake_refuses_bad_cells_by_name(where, why):
+    av = Avalanche(square(6), TAN)
+    av.step(np.zeros(av.n), 1.0)                            # everything asleep
+    assert av.settled
+    assert av.step(np.zeros(av.n), 0.5) == 0.0 and (av.substeps, av.elapsed) == (0, 0.0)
+    if isinstance(where, str):
+        where = np.array([av.n])                            # one past the last cell
+    with pytest.raises(ValueError, match=r"^where: .*" + why):
+        av.wake(where)
+    assert av.settled                                       # nothing woken
+    av.wake(np.array([0]))
+    assert av.n_awake > 0
+
+
+def test_step_returns_the_volume_moved_in_cubic_metres():
+    """Every flux leaves one cell and enters another: the volume moved is at least half the
+    L1 change of the heights (times the cell area) and at most the volume times the
+    substeps; a wrong h says what it got."""
+    c = square(10)
+    av = Avalanche(c, TAN)
+    h = np.zeros(av.n)
+    h[av.n // 2] = 0.02
+    before = h.copy()
+    moved = av.step(h, 0.02)
+    dA = c.resolution ** 2
+    assert 0.5 * np.abs(h - before).sum() * dA <= moved * (1 + 1e-12)
+    assert moved <= before.sum() * dA * av.substeps
+    with pytest.raises(ValueError, match=r"^h: .*float32 \(3,\)"):
+        av.step(np.zeros(3, dtype=np.float32), 0.02)
+
+
+@settings(max_examples=80, deadline=None)
+@given(roll=st.floats(-60.0, 60.0), pitch=st.floats(-60.0, 60.0), theta=st.floats(5.0, 80.0))
+def test_thresholds_are_the_largest_stable_drop_against_true_horizontal(roll, pitch, theta):
+    """repose_thresholds: at T every pair is stable by both readings (the face's angle
+    with true horizontal, asin(u_z dphi / |P_i - P_j|) <= theta, and dphi <= d tan theta),
+    and just above T one of them fails."""
+    g = gravity_from_quaternion(quaternion_from_tilt(roll, pitch))
+    u = -np.asarray(g)
+    if u[2] <= math.cos(math.radians(89.0)):
+        return
+    dx, tan_t = 0.01, math.tan(math.radians(theta))
+    sin_t = math.sin(math.radians(theta))
+    thr = repose_thresholds(u, dx, tan_t)
+
+    def stable(dphi, d, db):
+        return (u[2] * dphi <= sin_t * math.hypot(d, dphi - db) * (1 + 1e-12) + 1e-18
+                and dphi <= d * tan_t * (1 + 1e-12))
+
+    for o, (dr, dc) in enumerate(OFFSETS):
+        d = math.hypot(dr, dc) * dx
+        db = -(u[0] * dc + u[1] * dr) * dx / u[2]
+        t = thr[o]
+        assert t > 0.0
+        if math.isfinite(t):
+            assert stable(t, d, db)
+            assert not stable(t * (1 + 1e-6) + 1e-15, d, db)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"tan_repose": "x"}, r"^tan_repose: must be a number, got 'x'$"),
+    ({"tan_repose": -1.0}, r"^tan_repose: must be a finite number > 0, got -1\.0$"),
+    ({"tan_repose": TAN, "speed_coefficient": 0.0},
+     r"^speed_coefficient: must be a finite number > 0, got 0\.0$")])
+def test_bad_avalanche_parameters_are_refused_by_name(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Avalanche(square(4), **kwargs)

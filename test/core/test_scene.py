@@ -12,7 +12,7 @@ from gib_ros.core import (Container, Scene, SceneError, Simulator, load_material
                           material_from)
 from gib_ros.core.container import MAX_GRID_CELLS, regular_polygon
 from gib_ros.core.gravity import gravity_from_quaternion, unit_gravity
-from gib_ros.core.material import Material
+from gib_ros.core.material import MAX_VISCOSITY, Material
 from gib_ros.core.scene import DEFAULTS, INITIAL_VOLUME, MIN_CELLS_ACROSS
 from gib_ros.core.validate import (finite_number, gravity_vector, orientation_quaternion,
                                    time_step, vector2)
@@ -359,3 +359,198 @@ def test_a_missing_config_file_names_where_it_looked(monkeypatch, tmp_path):
     monkeypatch.setattr(config_files, "config_dirs", lambda: [tmp_path])
     with pytest.raises(FileNotFoundError, match=str(tmp_path)):
         config_files.config_path("nope.yaml")
+
+
+@pytest.mark.parametrize("field, value, ok", [
+    ("angle_of_repose_deg", 0.0, False), ("angle_of_repose_deg", 1e-9, True),
+    ("angle_of_repose_deg", 90.0, False), ("angle_of_repose_deg", 89.9, True),
+    ("friction_angle_deg", 0.0, True), ("friction_angle_deg", 90.0, False),
+    ("bulk_density", 0.0, False), ("bulk_density", 1e-6, True),
+    ("viscosity", 0.0, False), ("viscosity", MAX_VISCOSITY, True),
+    ("viscosity", MAX_VISCOSITY * (1 + 1e-9), False)])
+def test_material_ranges_are_open_or_closed_as_documented(field, value, ok):
+    """Material's docstring: repose (0, 90), friction [0, 90), density > 0, viscosity
+    (0, MAX_VISCOSITY]; a refusal names the field and shows the value."""
+    if ok:
+        assert getattr(Material(**{field: value}), field) == value
+        return
+    with pytest.raises(SceneError) as err:
+        Material(**{field: value})
+    assert err.value.field == f"material.{field}" and str(value) in err.value.reason
+
+
+def test_a_material_name_must_be_a_string_and_the_message_shows_it():
+    with pytest.raises(SceneError, match=r"^material\.name: must be a string, got 5$"):
+        Material(name=5)
+
+
+def test_a_scene_and_a_material_rebuild_from_their_dicts():
+    scene = Scene.from_dict({"resolution": 0.02, "collapse_model": "local",
+                             "initial": {"preset": "spike", "volume": 2e-4}})
+    d = scene.to_dict()
+    assert d["resolution"] == 0.02 and d["collapse_model"] == "local"
+    again = Scene.from_dict(d)
+    assert again.container.shape == scene.container.shape
+    assert np.array_equal(again.initial, scene.initial)
+    assert again.to_dict() == d and d is not scene.spec
+    m = scene.material
+    assert Material(**m.to_dict()) == m and m.to_dict()["name"] == m.name
+
+
+def test_set_heights_names_the_heights_and_takes_nested_lists():
+    sim = Simulator({"resolution": 0.02})
+    shape = sim.container.shape
+    for bad, why in ((np.full(shape, np.nan), "NaN"), (-np.ones(shape), "negative"),
+                     (np.zeros((2, 2)), "shape"), ([["a"]], "array of numbers")):
+        with pytest.raises(SceneError) as err:
+            sim.set_heights(bad)
+        assert err.value.field == "heights" and why in err.value.reason
+    huge = np.where(sim.container.mask, 1e308, 0.0)
+    with pytest.raises(SceneError, match=r"^heights: is too large: the volume"):
+        sim.set_heights(huge)
+    flat = np.where(sim.container.mask, 0.01, 0.0)
+    sim.set_heights(flat.tolist())
+    assert sim.volume == pytest.approx(0.01 * sim.container.n_cells * sim.container.cell_area)
+
+
+def test_no_initial_heights_is_an_empty_container():
+    assert not Scene.from_dict({"initial": None}).initial.any()
+
+
+def test_a_preset_that_covers_no_cell_is_refused_by_name():
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"initial": {"preset": "column", "radius": 1e-5,
+                                     "centre": [0.0025, 0.0025]}})
+    assert err.value.field == "initial" and "column preset covers no cell" in err.value.reason
+
+
+def test_the_ratio_tolerance_option_decides_which_piles_collapse():
+    """§III.E: an area collapses when R < 1 - ratio_tolerance; a pile at 48 degrees
+    (repose 40) has R about 0.87."""
+    spec = {"avalanche": False, "initial": {"preset": "pile", "volume": 3e-4, "angle_deg": 48}}
+    strict = Simulator({**spec, "collapse_options": {"ratio_tolerance": 0.01}}).step()
+    lax = Simulator({**spec, "collapse_options": {"ratio_tolerance": 0.3}}).step()
+    assert [e.ratio > 0.7 for e in strict.events] == [True] and lax.events == []
+
+
+@pytest.mark.parametrize("volume", [0.0, -1e-4])
+def test_a_preset_volume_must_be_positive(volume):
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"initial": {"preset": "pile", "volume": volume}})
+    assert err.value.field == "initial.volume" and "> 0" in err.value.reason
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+def test_the_avalanche_switch_must_be_a_boolean(value):
+    with pytest.raises(SceneError, match=r"^avalanche: must be true or false, got ") as err:
+        Scene.from_dict({"avalanche": value})
+    assert err.value.field == "avalanche" and repr(value) in str(err.value)
+
+
+def test_a_too_coarse_grid_says_the_coarsest_resolution_that_works():
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"container": {"shape": "polygon", "vertices": SQUARE},
+                         "resolution": 0.1})
+    assert err.value.field == "resolution"
+    assert err.value.reason.endswith(f"<= {0.2 / MIN_CELLS_ACROSS:.4g} m")
+
+
+def test_an_unreadable_heights_file_is_named_with_its_path(tmp_path):
+    bad = tmp_path / "broken.npy"
+    bad.write_bytes(b"not an array")
+    with pytest.raises(SceneError) as err:
+        Scene.from_dict({"initial": str(bad)})
+    assert err.value.field == "initial_heights" and repr(str(bad)) in err.value.reason
+
+
+def test_material_presets_from_a_given_file(tmp_path):
+    path = tmp_path / "materials.yaml"
+    path.write_text("grit:\n  angle_of_repose_deg: 35.0\n  friction_angle_deg: 25.0\n")
+    presets = load_material_presets(path)
+    assert list(presets) == ["grit"] and presets["grit"].angle_of_repose_deg == 35.0
+    assert presets["grit"].name == "grit"
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert load_material_presets(empty) == {}
+
+
+def test_vertices_as_a_flat_numpy_array_are_pairs():
+    flat = np.array(SQUARE, dtype=float).reshape(-1)
+    a = Scene.from_dict({"container": {"shape": "polygon", "vertices": flat}, "resolution": 0.01})
+    assert a.container.n_cells == 400
+    assert np.array_equal(a.container.vertices, np.array(SQUARE))
+
+
+def test_too_many_vertices_are_refused_by_name():
+    from gib_ros.core.container import MAX_POLYGON_SIDES, polygon_vertices
+    for many in ([0.0] * (2 * MAX_POLYGON_SIDES + 2), [[0.0, 0.0]] * (MAX_POLYGON_SIDES + 1)):
+        with pytest.raises(SceneError, match="more than") as err:
+            polygon_vertices(many)
+        assert err.value.field == "container.vertices"
+
+
+@pytest.mark.parametrize("vertices, reason", [
+    ([[0, 0], [1, 0], [float("nan"), 1]], "contains a NaN or infinite coordinate"),
+    ([[0, 0], [1, 0], [2, 0]], "is degenerate: the polygon has no area"),
+    ([[0, 0], [0.2, 0], [0.05, 0.05], [0.2, 0.2], [0, 0.2]], "is not convex"),
+    ([[math.cos(a), math.sin(a)] for a in np.arange(5) * 4 * math.pi / 5],
+     "is not a simple convex polygon (it winds more than once)"),
+    (np.zeros((4, 3)), "must be a list of [x, y] pairs, got an array of shape (4, 3)"),
+    ([0.0, 0.0, 1.0, 0.0, 1.0], "must be a flat list of an even count of numbers"),
+    ([[0, 0], [1, 0], "x"], "must be a list of [x, y] pairs of numbers in metres (or a flat "
+                            "list of an even count of numbers); item 2 is 'x'")])
+def test_a_bad_polygon_says_what_is_wrong_with_it(vertices, reason):
+    with pytest.raises(SceneError) as err:
+        Container.build(vertices, 0.04, 0.01)
+    assert err.value.field == "container.vertices" and err.value.reason.startswith(reason)
+
+
+def test_a_convex_polygon_with_a_vertex_on_an_edge_is_accepted():
+    c = Container.build([[0, 0], [0.1, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], 0.04, 0.01)
+    assert c.n_cells == 400
+
+
+def test_the_centre_is_the_polygons_centroid_wherever_it_lies():
+    """The centre (§II.C's "container centre", the pivot of the tilted bottom) is the area
+    centroid, not the origin nor the box centre."""
+    tri = Container.build([[0.1, 0.2], [0.4, 0.2], [0.1, 0.5]], 0.04, 0.005)
+    assert tri.centre == pytest.approx((0.2, 0.3), abs=1e-12)
+    box = Container.build([[0.3, -0.1], [0.5, -0.1], [0.5, 0.0], [0.3, 0.0]], 0.04, 0.01)
+    assert box.centre == pytest.approx((0.4, -0.05), abs=1e-12)
+    xs, ys = box.cells.x, box.cells.y                    # the grid covers the box, centred
+    assert box.n_cells == 200
+    assert (xs.min(), xs.max(), ys.min(), ys.max()) == pytest.approx(
+        (0.305, 0.495, -0.095, -0.005), abs=1e-12)
+
+
+def test_a_containers_arrays_are_read_only():
+    c = Container.build(SQUARE, 0.04, 0.01)
+    for arr in (c.vertices, c.mask, c.x, c.y):
+        with pytest.raises(ValueError):
+            arr.flat[0] = arr.flat[0]
+
+
+def test_the_range_a_number_must_lie_in_is_spelled_out():
+    for kwargs, text in (({}, "a finite number"), ({"lo": 0.0}, "a finite number >= 0"),
+                         ({"lo": 0.0, "lo_open": True}, "a finite number > 0"),
+                         ({"hi": 5.0}, "a finite number <= 5"),
+                         ({"hi": 5.0, "hi_open": True}, "a finite number < 5"),
+                         ({"lo": 0.0, "hi": 90.0}, "a finite number in [0, 90]"),
+                         ({"lo": 0.0, "hi": 90.0, "lo_open": True, "hi_open": True},
+                          "a finite number in (0, 90)"),
+                         ({"lo": 1, "hi": 9, "integer": True}, "a whole number in [1, 9]")):
+        with pytest.raises(SceneError, match=r"^f: must be (.*), got ") as err:
+            finite_number("f", float("nan"), **kwargs)
+        assert err.value.reason == f"must be {text}, got nan"
+    assert finite_number("f", 90, lo=0, hi=90) == 90.0 and finite_number("f", 0, lo=0) == 0.0
+    for bad, got in (([1], "list [1]"), (10 ** 400, "a number too large for a float")):
+        with pytest.raises(SceneError) as err:
+            finite_number("f", bad)
+        assert err.value.reason == f"must be a finite number, got {got}"
+
+
+def test_a_bad_gravity_says_what_a_gravity_is():
+    sim = Simulator({"resolution": 0.02})
+    for bad in ("x", (0.0, 1.0), (0.0, float("nan"), -1.0)):
+        with pytest.raises(ValueError, match=r"^gravity must be 3 finite numbers \(x, y, z\)"):
+            sim.step(gravity=bad)
