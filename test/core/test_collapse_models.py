@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from gib_ros.core import Container, Simulator, gravity_from_quaternion, quaternion_from_tilt
+from gib_ros.core import ts_search
 from gib_ros.core.local_collapse import LocalCollapse
 from gib_ros.core.scene import Scene
 from gib_ros.core.ts_collapse import TSCollapse
@@ -311,13 +312,12 @@ def test_a_ts_with_nowhere_to_put_the_material_changes_nothing():
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2 ** 32 - 1), many=st.booleans(), radius=st.floats(0.0, 0.08))
 def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, many, radius):
-    """TSCollapse._within: few pairs, exactly "a marked cell within radius"; many pairs, the
+    """ts_search.within: few pairs, exactly "a marked cell within radius"; many pairs, the
     enclosing square of the summed-area table, which holds the disc (it errs on the side
     of waiting) and reaches no further than one cell past the square of the radius."""
     scene = Scene.from_dict({"container": {"shape": "polygon", "vertices": [
         [-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]}, "resolution": 0.01,
         "initial": {"preset": "none"}})
-    ts = scene.collapse
     cells, dx = scene.container.cells, scene.container.resolution
     rng = np.random.default_rng(seed)
     n_marked, n_idx = (150, 150) if many else (40, 20)     # 22500 pairs: the square branch
@@ -325,7 +325,10 @@ def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, many, radius):
     mask[rng.choice(cells.n, size=n_marked, replace=False)] = True
     idx = rng.choice(cells.n, size=n_idx, replace=False)
     r = np.full(idx.size, radius)
-    got = ts._within(idx, r, mask)
+    c = scene.container
+    got = ts_search.within(idx.astype(np.int64), r, np.flatnonzero(mask), cells.x, cells.y,
+                           cells.rows.astype(np.int64), cells.cols.astype(np.int64), c.ny, c.nx,
+                           c.resolution)
     dxm = np.abs(cells.x[idx, None] - cells.x[mask])
     dym = np.abs(cells.y[idx, None] - cells.y[mask])
     disc = (dxm ** 2 + dym ** 2 <= radius * radius).any(axis=1)

@@ -11,7 +11,8 @@ from hypothesis import given, settings, strategies as st
 from gib_ros.core import Scene, SimState, step
 from gib_ros.core.collapse import FrameContext
 from gib_ros.core.gravity import quaternion_from_tilt
-from gib_ros.core.ts_collapse import OCTILE_FACTOR, TSCollapse, TSState, _ActiveCollapse
+from gib_ros.core import ts_search
+from gib_ros.core.ts_collapse import OCTILE_FACTOR, TSState, _ActiveCollapse
 
 DX = 0.005
 N = 40                                    # cells across the square
@@ -43,15 +44,15 @@ def test_steep_cells_are_those_falling_faster_than_tan_theta_over_the_octile_fac
         grid[10, 10] = factor * limit * DX        # falls factor * limit to its 4 neighbours
         grid[30, 30] = 1e-6                       # a film far away: no steep fall
         h = cells.gather(grid)
-        got = ts.steep_cells(h, h, tan, h[cells.stencil])
-        assert cells.scatter(got, np.zeros((N, N), dtype=bool))[10, 10] == steep
-        assert np.count_nonzero(got) == int(steep)
+        _, got = ts._search(h, h, tan, None)          # (candidates, steep cells)
+        assert (cells.index[10, 10] in got) == steep
+        assert got.size == int(steep)
 
 
 @settings(max_examples=60, deadline=None)
 @given(c=st.lists(st.floats(-1.0, 1.0), min_size=1, max_size=12), data=st.data())
 def test_apex_solves_the_volume_exactly_or_says_it_cannot(c, data):
-    """_apex: sum(clip(a - c, floor, cap)) = total for some a, or None when the caps
+    """cone_apex: sum(clip(a - c, floor, cap)) = total for some a, or nan when the caps
     cannot hold the total (then cone_surface drops the cap)."""
     n = len(c)
     c = np.array(c)
@@ -60,12 +61,12 @@ def test_apex_solves_the_volume_exactly_or_says_it_cannot(c, data):
     extra = np.array(data.draw(st.lists(st.floats(0.0, 0.5), min_size=n, max_size=n)))
     cap = np.where(capped, floor + extra, np.inf)
     total = data.draw(st.floats(float(floor.sum()), float(floor.sum()) + 5.0))
-    a = TSCollapse._apex(c, floor, cap, total)
+    a = ts_search.cone_apex(c, floor, cap, total)
     room = cap.sum()                                  # inf unless every cell is capped
     if total > room + 1e-9:
-        assert a is None
+        assert math.isnan(a)
     elif total < room - 1e-9:
-        assert a is not None and math.isfinite(a)
+        assert math.isfinite(a)
         assert np.clip(a - c, floor, cap).sum() == pytest.approx(total, rel=1e-9, abs=1e-12)
 
 
@@ -81,11 +82,13 @@ def test_a_rim_area_that_cannot_hold_its_volume_drops_the_cap():
     h = np.where(area, 3.0 * c.wall_height, 0.0)
     k = int(np.flatnonzero(area)[0])
     r = np.hypot(cells.x - cells.x[k], cells.y - cells.y[k])
-    delta = ts.cone_surface(r, h, None, area, scene.material.tan_repose)
-    assert delta is not None
-    after = h + delta
+    where = np.flatnonzero(area)
+    delta = ts.cone_surface(where, r[where], h, None, area, scene.material.tan_repose)
+    assert delta is not None and delta.shape == where.shape     # on the area's cells only
+    after = h.copy()
+    after[where] += delta
     assert after.sum() == pytest.approx(h.sum(), rel=1e-12) and after.min() >= 0.0
-    assert np.all(delta[~area] == 0.0) and after.max() > c.wall_height
+    assert after.max() > c.wall_height
 
 
 def test_two_separate_piles_collapse_at_once_and_both_own_their_area():
@@ -172,12 +175,13 @@ def test_on_a_level_pan_a_collapse_in_progress_that_would_lift_material_is_dropp
     h[100], h[101] = 0.01, 0.1
     per_frame = np.zeros(n)
     per_frame[100], per_frame[101] = -0.005, 0.005
-    state = TSState([_ActiveCollapse(per_frame, 3, per_frame != 0.0)])
+    where = np.flatnonzero(per_frame)
+    state = TSState([_ActiveCollapse(where, per_frame[where], 3, per_frame != 0.0)])
     before = h.copy()
     out = ts.step(h, FrameContext(b=None, b_slope=0.0, tan_repose=scene.material.tan_repose,
                                   cell_area=scene.container.cell_area, dt=1 / 60), state)
     assert out.moved == 0.0 and not state.busy and np.array_equal(h, before)
-    state = TSState([_ActiveCollapse(-per_frame, 3, per_frame != 0.0)])       # downhill
+    state = TSState([_ActiveCollapse(where, -per_frame[where], 3, per_frame != 0.0)])  # down
     out = ts.step(h, FrameContext(b=None, b_slope=0.0, tan_repose=scene.material.tan_repose,
                                   cell_area=scene.container.cell_area, dt=1 / 60), state)
     assert out.moved > 0.0 and h[101] < before[101]

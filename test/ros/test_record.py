@@ -209,7 +209,9 @@ def test_synthetic_session_reads_back_in_both_readers(synthetic):
                 .iter_decoded_messages():
             decoded.setdefault(ch.topic, []).append(m)
     with AnyReader([Path(synthetic[0])], default_typestore=get_typestore(Stores.EMPTY)) as r:
-        assert {c.topic: c.msgcount for c in r.connections} == counts
+        # (a channel no message came on, tool/pose in this session, has no count in the
+        # MCAP summary; rosbags lists it with 0)
+        assert {c.topic: c.msgcount for c in r.connections if c.msgcount} == counts
         got = {}
         for conn, _, raw in r.messages():
             got.setdefault(conn.topic, []).append(r.deserialize(raw, conn.msgtype))
@@ -250,7 +252,9 @@ def test_shipped_session_is_a_ros2_mcap_both_readers_agree_on():
                           if ch.topic == ns + '/gib/grid_info')].metadata
     assert 'durability: transient_local' in qos['offered_qos_profiles']
     with AnyReader([SESSION], default_typestore=get_typestore(Stores.EMPTY)) as r:
-        assert {c.topic: c.msgcount for c in r.connections} == counts
+        # (a channel no message came on, tool/pose in this session, has no count in the
+        # MCAP summary; rosbags lists it with 0)
+        assert {c.topic: c.msgcount for c in r.connections if c.msgcount} == counts
         kinds = set()
         for conn, _, raw in r.messages(connections=[c for c in r.connections
                                                     if c.topic.endswith('collapse_events')]):
