@@ -79,3 +79,21 @@ def test_a_pile_settled_under_a_held_tilt_has_no_face_steeper_than_repose_agains
         nb = cells.stencil[o]
         ok = (nb != own) & (state.h > 0.0)
         assert (phi[ok] - phi[nb[ok]]).max(initial=-1.0) <= thr[o] + 2e-3 * dx
+
+
+def test_time_and_frames_add_up_and_a_long_frame_reports_every_sub_frames_push():
+    sim = Simulator({"resolution": 0.01, "initial": {"preset": "flat", "volume": 3e-4}})
+    for _ in range(3):
+        sim.step(dt=0.05)
+    assert sim.state.time == pytest.approx(0.15) and sim.state.frame == 3
+    sim.set_tool_pose(-0.05, 0.0)
+    sim.step(dt=1 / 60)
+    sim.set_tool_pose(0.05, 0.0)                  # a 10 cm push in one frame of 3 sub-frames
+    res = sim.step(dt=3 * MAX_SUBFRAME_S)
+    assert res.swept_cells > 0 and res.pushed_volume > 0.0
+    one = Simulator({"resolution": 0.01, "initial": {"preset": "flat", "volume": 3e-4}})
+    one.set_tool_pose(-0.05, 0.0)
+    one.step(dt=1 / 60)
+    one.set_tool_pose(0.05, 0.0)
+    first = one.step(dt=MAX_SUBFRAME_S)           # the same push in a one-pass frame
+    assert res.swept_cells == first.swept_cells
