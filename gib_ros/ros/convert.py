@@ -146,13 +146,14 @@ def collapse_event_dict(event, event_id, stamp_s):
 
 
 def _finite_or_none(v):
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
     if isinstance(v, dict):
         return {k: _finite_or_none(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
         return [_finite_or_none(x) for x in v]
-    return _plain(v)
+    v = _plain(v)                  # numpy scalars (a float32 too) become Python numbers
+    if isinstance(v, float) and not np.isfinite(v):
+        return None
+    return v
 
 
 def to_json(d):

@@ -140,3 +140,13 @@ def test_an_event_without_a_kind_is_a_collapse():
             return {'x': 0.0, 'volume': 1e-6}
     d = convert.collapse_event_dict(Ev(), 3, 1.5)
     assert d == {'x': 0.0, 'volume': 1e-6, 'kind': 'collapse', 'id': 3, 'stamp': 1.5}
+
+
+def test_to_json_turns_every_non_finite_number_into_null_numpy_scalars_too():
+    import json
+    import numpy as np
+    from gib_ros.ros.convert import to_json
+    d = {"a": np.float32("nan"), "b": [np.float64("inf"), np.float32(1.5)], "c": np.int64(3),
+         "d": float("-inf"), "e": {"f": np.float32(-np.inf)}, "g": True, "h": None}
+    assert json.loads(to_json(d)) == {"a": None, "b": [None, 1.5], "c": 3, "d": None,
+                                      "e": {"f": None}, "g": True, "h": None}
