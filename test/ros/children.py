@@ -1,6 +1,6 @@
 """Child processes for the tests: a console script started as its own process, its pipes
 drained by reader threads, killed (its whole process group, for the demo) however the test
-ends."""
+ends; and the package copied or installed the way colcon does it."""
 import os
 import re
 import shutil
@@ -122,3 +122,29 @@ def gone(pid):
     except ProcessLookupError:
         return True
     return False
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def copy_package(dst):
+    """The package's own files (what a colcon workspace's src/gib_ros holds) into ``dst``."""
+    ignore = shutil.ignore_patterns('__pycache__', '*.egg-info', '.*')
+    for name in ('setup.py', 'setup.cfg', 'package.xml'):
+        shutil.copy(REPO / name, dst / name)
+    for name in ('resource', 'config', 'launch', 'gib_ros'):
+        shutil.copytree(REPO / name, dst / name, ignore=ignore)
+
+
+def install_package(prefix, work, timeout):
+    """What colcon's ament_python build does: the package copied to ``work``/src and
+    ``setup.py install``-ed into ``prefix`` (asserts that it worked, within ``timeout`` s)."""
+    src = work / 'src'
+    src.mkdir()
+    copy_package(src)
+    r = subprocess.run([sys.executable, 'setup.py', '-q', 'build', '--build-base',
+                        str(work / 'build'), 'install', '--prefix', str(prefix),
+                        '--record', str(work / 'record.txt'),
+                        '--single-version-externally-managed'],
+                       cwd=src, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr

@@ -3,13 +3,13 @@ executables setup.py installs, builds both nodes in the ``namespace`` argument, 
 params file resolves in an installed (ament) layout."""
 import ast
 import os
-import shutil
-import subprocess
 import sys
 import types
 from pathlib import Path
 
 import pytest
+
+from children import install_package
 
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH = REPO / 'launch' / 'gib_sim.launch.py'
@@ -97,27 +97,11 @@ def _load_description(monkeypatch):
     return ns['generate_launch_description']()
 
 
-def _install(prefix, tmp_path):
-    src = tmp_path / 'src'
-    src.mkdir()
-    ignore = shutil.ignore_patterns('__pycache__', '*.egg-info', '.*')
-    for name in ('setup.py', 'setup.cfg', 'package.xml'):
-        shutil.copy(REPO / name, src / name)
-    for name in ('resource', 'config', 'launch', 'gib_ros'):
-        shutil.copytree(REPO / name, src / name, ignore=ignore)
-    r = subprocess.run([sys.executable, 'setup.py', '-q', 'build', '--build-base',
-                        str(tmp_path / 'build'), 'install', '--prefix', str(prefix),
-                        '--record', str(tmp_path / 'record.txt'),
-                        '--single-version-externally-managed'],
-                       cwd=src, capture_output=True, text=True, timeout=180)
-    assert r.returncode == 0, r.stderr
-
-
 def test_launch_description_in_the_installed_layout(monkeypatch, tmp_path):
     pytest.importorskip('setuptools')
     ament = pytest.importorskip('ament_index_python.packages')
     prefix = tmp_path / 'install'
-    _install(prefix, tmp_path)
+    install_package(prefix, tmp_path, timeout=180)
     assert (prefix / 'share' / 'gib_ros' / 'launch' / 'gib_sim.launch.py').is_file()
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(prefix))
     ld = _load_description(monkeypatch)

@@ -30,7 +30,7 @@ from std_msgs.msg import String  # noqa: E402
 from gib_ros.core import gravity_from_quaternion, tilt_from_gravity  # noqa: E402
 from gib_ros.ros import convert  # noqa: E402
 
-from children import Child, gone, script  # noqa: E402
+from children import Child, copy_package, gone, install_package, script  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'params.yaml'
@@ -279,14 +279,6 @@ def test_demo_stops_its_nodes_on_sigterm(tmp_path):
         assert 'Traceback' not in demo.err
 
 
-def _copy_package(dst):
-    ignore = shutil.ignore_patterns('__pycache__', '*.egg-info', '.*')
-    for name in ('setup.py', 'setup.cfg', 'package.xml'):
-        shutil.copy(REPO / name, dst / name)
-    for name in ('resource', 'config', 'gib_ros'):
-        shutil.copytree(REPO / name, dst / name, ignore=ignore)
-
-
 def _check_layout(prefix):
     marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'gib_ros'
     assert marker.is_file()
@@ -302,16 +294,8 @@ def _check_layout(prefix):
 def test_installed_layout_setup_py_install(tmp_path):
     """What colcon's ament_python build does: setup.py install into a prefix."""
     pytest.importorskip('setuptools')
-    src = tmp_path / 'src'
-    src.mkdir()
-    _copy_package(src)
     prefix = tmp_path / 'install'
-    r = subprocess.run([sys.executable, 'setup.py', '-q', 'build', '--build-base',
-                        str(tmp_path / 'build'), 'install', '--prefix', str(prefix),
-                        '--record', str(tmp_path / 'record.txt'),
-                        '--single-version-externally-managed'],
-                       cwd=src, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
+    install_package(prefix, tmp_path, timeout=120)
     _check_layout(prefix)
     # The installed executable runs from the install prefix and finds its share/ config.
     site = sysconfig.get_path('purelib', vars={'base': str(prefix), 'platbase': str(prefix)})
@@ -329,7 +313,7 @@ def test_installed_layout_colcon_build(tmp_path):
     ws = tmp_path / 'ws'
     pkg = ws / 'src' / 'gib_ros'
     pkg.mkdir(parents=True)
-    _copy_package(pkg)
+    copy_package(pkg)
     r = subprocess.run(['colcon', 'build', '--packages-select', 'gib_ros'], cwd=ws,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
