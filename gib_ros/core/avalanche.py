@@ -602,7 +602,7 @@ class Avalanche:
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
         self._record = np.zeros((1, 8))
-        self._no_cells = np.zeros(0, dtype=np.int64)
+        self._no_indices = np.zeros(0, dtype=np.int64)
         self.substeps = 0
         self.elapsed = 0.0
         self.state = self.new_state(gravity)
@@ -617,55 +617,46 @@ class Avalanche:
         return self.state if state is None else state
 
     # -- configuration -----------------------------------------------------------------
-    def set_gravity(self, gravity, tan_repose: float | None = None, state=None, h=None):
+    def set_gravity(self, gravity, tan_repose: float | None = None, state=None):
         """New gravity (container frame, any length > 0) and, if given, tan(angle of
-        repose); recomputes the bottom b and the thresholds and wakes every cell, or, given
-        the heights ``h`` (the cell vector this stage last left), only the cells with a pair
-        over the new threshold and their neighbours (a tilt wakes what it sets moving, not
-        the faces that keep a margin). ValueError naming the argument for bad input (nothing
-        changes then). A container tipped past ``TIPPED_OVER_DEG`` has no bottom: the stage
-        then does nothing."""
-        if h is not None:
-            h = self._check_h(h)
+        repose); recomputes the bottom b and the thresholds and wakes every cell.
+        ValueError naming the argument for bad input (nothing changes then). A container
+        tipped past ``TIPPED_OVER_DEG`` has no bottom: the stage then does nothing."""
         st = self._st(state)
         g = unit_gravity(gravity)
         tan_t = self.tan_repose if tan_repose is None else _positive("tan_repose", tan_repose)
         cells = self.container.cells
         b = bottom_elevation(g, cells.x, cells.y, self.container.centre, vectors=True,
                              unit=True)
-        if b is None:
-            st.tipped = True
-        else:
-            thr = repose_thresholds(-g, self.dx, tan_t)
-            st.tipped = False
-            st.b[...] = b
-            st.thr[...] = thr
-        st.gravity = g
-        st.tan = tan_t
-        if h is None or not st.snap_valid or st.tipped:
-            self.wake_all(st)
-        else:
-            self._wake_unstable(h, st)
+        self._apply_gravity(st, g, unit_gravity(-g), b, b is None, tan_t)
+        self.wake_all(st)
 
     def set_orientation(self, orientation, h, state):
         """:meth:`set_gravity` for the frame: ``orientation`` a
         :class:`gib_ros.core.gravity.Orientation` (gravity already a unit vector, its
         bottom b already computed: nothing is validated or computed twice), ``h`` the heights;
-        wakes the cells that the new gravity sets moving."""
+        wakes only the cells that the new gravity sets moving (every cell before this stage
+        first ran, or when tipped)."""
         st = state
-        st.tipped = orientation.tipped
-        if not st.tipped:
-            if orientation.b is None:
-                st.b[...] = 0.0
-            else:
-                st.b[...] = orientation.b
-            _thresholds(orientation.up, self.dx, self.tan_repose, _OFFSET_TABLE, st.thr)
-        st.gravity = orientation.gravity
-        st.tan = self.tan_repose
+        self._apply_gravity(st, orientation.gravity, orientation.up, orientation.b,
+                            orientation.tipped, self.tan_repose)
         if not st.snap_valid or st.tipped:
             self.wake_all(st)
         else:
             self._wake_unstable(h, st)
+
+    def _apply_gravity(self, st, gravity, up, b, tipped, tan_t):
+        """Store a unit ``gravity`` in ``st``: the bottom ``b`` (None: level, or no bottom
+        when ``tipped``) and the thresholds for the unit ``up``."""
+        st.tipped = tipped
+        if not tipped:
+            if b is None:
+                st.b[...] = 0.0
+            else:
+                st.b[...] = b
+            _thresholds(up, self.dx, tan_t, _OFFSET_TABLE, st.thr)
+        st.gravity = gravity
+        st.tan = tan_t
 
     def thresholds(self, state=None) -> np.ndarray:
         """T (8,) (m), the largest stable potential drop per offset (a copy)."""
@@ -737,12 +728,12 @@ class Avalanche:
             st.snap_valid = True
             self.wake_all(st)
             return self.n
-        return int(_wake_cells(WAKE_CHANGED, self._no_cells, h, st.snap, st.b, self._nb, st.thr,
+        return int(_wake_cells(WAKE_CHANGED, self._no_indices, h, st.snap, st.b, self._nb, st.thr,
                                0.0, st.mark, st.lists, st.counters))
 
     def _wake_unstable(self, h, st):
         """Wake the cells of ``h`` with a pair over threshold (and their neighbours)."""
-        return _wake_cells(WAKE_UNSTABLE, self._no_cells, h, st.snap, st.b, self._nb, st.thr,
+        return _wake_cells(WAKE_UNSTABLE, self._no_indices, h, st.snap, st.b, self._nb, st.thr,
                            self.tolerance, st.mark, st.lists, st.counters)
 
     def start(self, h, state=None) -> int:
