@@ -237,11 +237,6 @@ class TSCollapse:
         self._no_cells = np.zeros(cells.n, dtype=bool)
         self._level = np.zeros(cells.n)       # b of a level pan; read-only like a tilted
         self._level.setflags(write=False)     # one (one compiled signature, not two)
-        self._index = np.ascontiguousarray(
-            np.where(container.mask, 0, -1).astype(np.int64))
-        self._index[cells.rows, cells.cols] = np.arange(cells.n)
-        self._rows = cells.rows.astype(np.int64)
-        self._cols = cells.cols.astype(np.int64)
         self._x0, self._y0 = container.origin
         self._rim_top = container.wall_height * (1.0 - 1e-9)
 
@@ -271,14 +266,6 @@ class TSCollapse:
         """The drop (m per cell of distance) past which a cell counts as steep:
         dx tan(theta) / OCTILE_FACTOR (module docstring)."""
         return self.container.resolution * tan_repose / OCTILE_FACTOR
-
-    @staticmethod
-    def area_radius(h_apex, b_slope: float, tan_repose: float):
-        """Bound (m) on the radius of a collapse area, where ``gen > b``: h_P / (tan theta -
-        |grad b|), inf if the bottom is as steep as the angle of repose (array in, array out;
-        :func:`gib_ros.core.ts_search.area_radius`)."""
-        return ts_search.area_radius(np.atleast_1d(np.asarray(h_apex, dtype=float)),
-                                     float(b_slope), float(tan_repose))
 
     def _reach(self, apexes, b_slope, tan_repose):
         """Per apex row: the distance (m) beyond which its cone is below the bottom
@@ -318,7 +305,7 @@ class TSCollapse:
     def _judge(self, apexes, h, b, reach, tan_repose):
         """(R, V_GIB) per apex row over the cells within ``reach`` (m) of it."""
         return ts_search.judge(apexes, reach, h, self._level if b is None else b,
-                               self.cells.x, self.cells.y, self._index, self._rim_mask,
+                               self.cells.x, self.cells.y, self.cells.index, self._rim_mask,
                                self.container.wall_height, tan_repose, self._x0, self._y0,
                                self.container.resolution)
 
@@ -326,7 +313,7 @@ class TSCollapse:
         """(cells, cone height above the bottom, distance to the apex) of ``apex``'s area."""
         return ts_search.cone_and_radius(
             apex, reach, self._level if b is None else b, self.cells.x, self.cells.y,
-            self._index, self._rim_mask, self.container.wall_height, tan_repose, self._x0,
+            self.cells.index, self._rim_mask, self.container.wall_height, tan_repose, self._x0,
             self._y0, self.container.resolution)
 
     # -- §III.B -------------------------------------------------------------------------
@@ -450,7 +437,7 @@ class TSCollapse:
         apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
             phi, h, self._level if b is None else b, self._nb, self._inv_dist, self._rim_mask,
             self._rim_top, self._no_cells if busy is None else busy, busy is not None,
-            self.cells.x, self.cells.y, self._rows, self._cols, self._index,
+            self.cells.x, self.cells.y, self.cells.rows, self.cells.cols, self.cells.index,
             self._x0, self._y0, c.resolution, c.wall_height, float(b_slope), tan_repose,
             self._steep_limit(tan_repose), MIN_HEIGHT, MIN_APEX_HEIGHT,
             MAX_DECISIONS_PER_FRAME, MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)
