@@ -16,7 +16,8 @@ exercises paths:
   progress owns an area, so the avalanche runs with and without a blocked area), a tilt past
   the friction angle held so that the GIB slides (§II.B, manipulation TS) and pours over the
   low rim (spilled), a long frame (sub-frames), a step by orientation quaternion, new
-  heights written (the wake of the active region), back to level, and a tip-over.
+  heights written (the wake of the active region), the tool pushing and lifted out, back
+  to level, and a tip-over.
 
 The scene is a 12 x 12 square pan (5 mm cells) with 1 cm walls; the whole warm-up steps it
 a few hundred frames (tens of milliseconds once the kernels are in memory). A process does it
@@ -83,6 +84,10 @@ def exercise(sim: Simulator) -> None:
     sim.step(dt=3.0 * MAX_SUBFRAME_S)                    # a long frame: sub-frames
     sim.step(orientation=quaternion_from_tilt(0.5 * tilt, 0.5 * tilt))
     sim.set_heights(sim.scene.initial)                   # heights written: wake
+    for x in (-0.5 * PAN_SIDE, 0.0, 0.25 * PAN_SIDE):    # the tool pushes (§I, §IV)
+        sim.set_tool_pose(x, 0.0)
+        sim.step(gravity=level)
+    sim.lift_tool()
     for _ in range(LEVEL_FRAMES):
         sim.step(gravity=level, dt=DEFAULT_DT)
     sim.reset()

@@ -31,6 +31,10 @@ with event.install_recorder("numba:compile") as rec:
             for _ in range(60):
                 sim.step(gravity=tilt)                   # slide, pour over the rim
             assert sim.spilled > 0.0
+            sim.set_tool_pose(-0.05, 0.0)                # the spatula: its first push
+            sim.step(gravity=level)
+            sim.set_tool_pose(0.05, 0.0)
+            assert sim.step(gravity=level).pushed_volume > 0.0
 print(json.dumps({"before": before, "after": after, "later": kernel_signatures(),
                   "compiles": len(rec.buffer), "took": took}))
 """
