@@ -209,7 +209,7 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 
 @njit
 def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hup, cap_out,
-           cap_in, indeg, order, keep, changed, snap, record, dt, dx, speed_coeff, g,
+           cap_in, indeg, inflow, order, keep, changed, snap, record, dt, dx, speed_coeff, g,
            courant, tol, recording):
     """One frame of dt seconds: substeps until the time is used or every cell sleeps.
 
@@ -228,9 +228,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
 
     def clear(i):                        # reset cell i's per-substep state
         keep[i] = 0
+        changed[i] = 0
         rate[i] = 0.0
         cap_out[i] = 0.0
         cap_in[i] = 0.0
+        inflow[i] = 0.0
         indeg[i] = 0
         for o in range(8):
             flux[i, o] = 0.0
@@ -240,14 +242,6 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
             if flux[i, q] == 1.0:
                 return True
         return False
-
-    def inflow_of(i, epoch):             # what cell i receives from its awake neighbours (m)
-        total = 0.0
-        for o in range(8):
-            j = nb[i, o]
-            if j != i and mark[j] == epoch:
-                total += flux[j, opp[o]]
-        return total
 
     cur = state[0]
     count = state[1]
@@ -315,6 +309,10 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                     if mark[k] != epoch:           # a receiver must be on the list
                         count = add(k, epoch, cur, count)
                         clear(k)
+                    # the receiver's side of the pair: its donors and its gain cap
+                    if indeg[k] == 0 or 0.5 * e < cap_in[k]:
+                        cap_in[k] = 0.5 * e
+                    indeg[k] += 1
             cap_out[i] = 0.5 * emin
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
             fall = 0.0                             # the largest drop it falls through
@@ -343,25 +341,9 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
         last = tau >= remaining
         if last:
             tau = remaining
-        # A2: each receiver's donors (its in-degree) and its gain cap.
-        for p in range(count):
-            k = lst[p]
-            phi_k = h[k] + b[k]
-            emin = math.inf
-            deg = 0
-            for o in range(8):
-                i = nb[k, o]
-                if i == k or mark[i] != epoch or flux[i, opp[o]] <= 0.0:
-                    continue
-                e = (h[i] + b[i]) - phi_k - thr[opp[o]]
-                deg += 1
-                if e < emin:
-                    emin = e
-            if deg > 0:
-                indeg[k] = deg
-                cap_in[k] = 0.5 * emin
         # D: downhill (a topological order of the flow graph, which has no cycle: phi falls
-        # along every edge): outflow = min(advected, inflow + loss cap).
+        # along every edge): outflow = min(advected, inflow + loss cap). A donor done pushes
+        # its fluxes, and the height it is fed from, on to its receivers.
         head = 0
         tail = 0
         for p in range(count):
@@ -379,58 +361,61 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                     break
             if not donor:
                 continue
-            inflow = 0.0
-            for o in range(8):                     # what arrives, and from how high
-                j = nb[i, o]
-                if j != i and mark[j] == epoch:
-                    q = flux[j, opp[o]]
-                    if q > 0.0:
-                        inflow += q
-                        if hup[j] > hup[i]:
-                            hup[i] = hup[j]
             advected = speed_coeff * math.sqrt(g * hup[i]) * rate[i] * tau
             if h[i] - advected <= tol:             # a film thinner than tol leaves whole
                 advected = h[i]
-            out = min(h[i], advected, inflow + cap_out[i])
+            out = min(h[i], advected, inflow[i] + cap_out[i])
             for o in range(8):
                 s = flux[i, o]
                 if s > 0.0:
-                    flux[i, o] = out * s
+                    f = out * s
+                    flux[i, o] = f
                     k = nb[i, o]
+                    if f > 0.0:
+                        inflow[k] += f
+                        if hup[i] > hup[k]:
+                            hup[k] = hup[i]
                     indeg[k] -= 1
                     if indeg[k] == 0:
                         order[tail] = k
                         tail += 1
-        # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows.
+        # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows
+        # (a cell's donors come before it in the order, so its inflow is still as pushed).
         for q in range(tail - 1, -1, -1):
             k = order[q]
             if cap_in[k] == 0.0:
                 continue
-            inflow = inflow_of(k, epoch)
             allowed = cap_in[k]
             for o in range(8):
                 allowed += flux[k, o]
-            if inflow > allowed:
-                scale = allowed / inflow
+            if inflow[k] > allowed:
+                scale = allowed / inflow[k]
                 for o in range(8):
                     j = nb[k, o]
                     if j != k and mark[j] == epoch:
                         flux[j, opp[o]] *= scale
-        # C: apply; a cell that gave or received wakes itself and its neighbours.
+        # C: apply (every flux from the same heights: the order of the additions does not
+        # matter); a cell that gave or received wakes itself and its neighbours.
         for p in range(count):
             i = lst[p]
             out = 0.0
             for o in range(8):
-                out += flux[i, o]
-            inn = inflow_of(i, epoch)
-            if out > 0.0 or inn > 0.0:
+                f = flux[i, o]
+                if f > 0.0:
+                    out += f
+                    k = nb[i, o]
+                    h[k] += f
+                    changed[k] = 1
+            if out > 0.0:
+                h[i] -= out
                 changed[i] = 1
-                hn = (h[i] - out) + inn
-                h[i] = hn if hn > 0.0 else 0.0
-                snap[i] = h[i]
                 moved += out
-            else:
-                changed[i] = 0
+        for p in range(count):
+            i = lst[p]
+            if changed[i]:
+                if h[i] < 0.0:
+                    h[i] = 0.0
+                snap[i] = h[i]
         if recording:
             for p in range(count):
                 i = lst[p]
@@ -597,6 +582,7 @@ class Avalanche:
         self._cap_out = np.zeros(n)
         self._cap_in = np.zeros(n)
         self._indeg = np.zeros(n, dtype=np.int64)
+        self._inflow = np.zeros(n)
         self._order = np.zeros(n, dtype=np.int64)
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
@@ -794,7 +780,8 @@ class Avalanche:
             return 0.0
         moved, nsub, t = _frame(h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk,
                                 st.mark, st.lists, st.counters, self._flux, self._rate,
-                                self._hup, self._cap_out, self._cap_in, self._indeg, self._order,
+                                self._hup, self._cap_out, self._cap_in, self._indeg,
+                                self._inflow, self._order,
                                 self._keep, self._changed, st.snap,
                                 self._record, dt, self.dx, self.speed_coefficient,
                                 STANDARD_GRAVITY, self.courant, self.tolerance, record)
