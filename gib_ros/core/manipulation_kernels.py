@@ -12,22 +12,48 @@ from .compiled import njit
 
 
 @njit
-def slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub, film_height,
-                   negligible, visit):
+def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, courant1,
+                   threshold0, threshold1, weight0, weight1, steepest0, steepest1, n_sub,
+                   film_height, negligible):
     """Run ``n_sub`` substeps of the slide on ``h`` in place, all fluxes of a substep from
-    the same heights (a Jacobi update). Per axis a (rows of the arguments, 1 or 2 axes):
-    ``nbr[a]`` the downhill neighbour of each cell (itself at a wall), ``courant[a]``,
-    ``threshold[a]`` (friction drop, m), ``weight[a]`` (the axis' share of a film),
-    ``steepest[a]`` (the repose drop, m). Only cells holding material give: the kernel
-    visits ``visit`` (the cells with h > 0) and every cell they pour into, so its work
-    follows the material, not the pan. An open face (drop past the friction threshold, not
-    onto a thicker column) passes ``courant`` of the column (a film under ``film_height``
-    its ``weight`` share whole); into a jammed column no more than levels the two; a face
-    steeper than ``steepest`` runs down half its excess; what is below ``negligible`` stops.
-    Stops early once a substep moves nothing. Returns (moved height summed over cells and
-    substeps (m), whether any height changed)."""
+    the same heights (a Jacobi update). Per axis a (0 and 1; an axis of index -1 is not
+    used): ``stencil[axis_a]`` the downhill neighbour of each cell (itself at a wall; the
+    rows of :attr:`gib_ros.core.container.CellVectors.stencil`), where with ``use_blocked``
+    a cell of ``blocked`` and its neighbours read as walls to each other; ``courant_a``,
+    ``threshold_a`` (friction drop, m), ``weight_a`` (the axis' share of a film),
+    ``steepest_a`` (the repose drop, m). Only cells holding material give: the kernel visits
+    the cells with h > 0 and every cell they pour into, so its work follows the material,
+    not the pan. An open face (drop past the friction threshold, not onto a thicker column)
+    passes ``courant`` of the column (a film under ``film_height`` its ``weight`` share
+    whole); into a jammed column no more than levels the two; a face steeper than
+    ``steepest`` runs down half its excess; what is below ``negligible`` stops. Stops early
+    once a substep moves nothing. Returns (moved height summed over cells and substeps (m),
+    whether any height changed)."""
+    n_axes = 2 if axis1 >= 0 else 1
+    if axis0 < 0:
+        axis0, courant0, threshold0, weight0, steepest0 = (axis1, courant1, threshold1,
+                                                           weight1, steepest1)
+        n_axes = 1
+    axes = (axis0, axis1)
+    courant = (courant0, courant1)
+    threshold = (threshold0, threshold1)
+    weight = (weight0, weight1)
+    steepest = (steepest0, steepest1)
+
+    def neighbour(a, i):                 # the downhill neighbour along axis a (i: a wall)
+        k = stencil[axes[a], i]
+        if use_blocked and (blocked[i] or blocked[k]):
+            return i
+        return k
+
     n = h.size
-    n_axes = nbr.shape[0]
+    visit = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        if h[i] > 0.0:
+            visit[count] = i
+            count += 1
+    visit = visit[:count]
     on = np.zeros(n, dtype=np.bool_)
     lst = np.empty(n, dtype=np.int64)
     before = np.empty(n)
@@ -40,7 +66,7 @@ def slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub, film_
     q = np.empty((n_axes, n))
 
     def open_face(i, a):                 # passes on along axis a: a drop, not onto a thicker one
-        k = nbr[a, i]
+        k = neighbour(a, i)
         return (k != i and (h[i] + b[i]) - (h[k] + b[k]) > threshold[a] and h[i] >= h[k])
 
     moved = 0.0
@@ -49,7 +75,7 @@ def slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub, film_
         for a in range(n_axes):
             for p in range(givers):
                 i = lst[p]
-                k = nbr[a, i]
+                k = neighbour(a, i)
                 v = 0.0
                 if k != i:
                     hi = h[i]
@@ -67,7 +93,7 @@ def slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub, film_
                 h[lst[p]] -= q[a, p]
                 sub += q[a, p]
             for p in range(givers):
-                k = nbr[a, lst[p]]
+                k = neighbour(a, lst[p])
                 if not on[k]:                # a new cell with material: visited from now on
                     on[k] = True
                     lst[count] = k

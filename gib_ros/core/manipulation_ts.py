@@ -30,6 +30,7 @@ horizontal: they act on ``phi``, not on ``h``.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -100,6 +101,13 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
     return _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked)[0]
 
 
+@functools.lru_cache(maxsize=8)
+def _no_block(n: int) -> np.ndarray:
+    """A bool cell vector of n False, writable like the tool's mask (one compiled signature
+    of the slide kernel for both; the kernel never writes it)."""
+    return np.zeros(n, dtype=np.bool_)
+
+
 def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
     sin_a = math.hypot(up[0], up[1])
@@ -110,19 +118,17 @@ def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked=None):
     cx, cy = shift * abs(d[0]), shift * abs(d[1])
     n_sub = max(1, int(math.ceil(cx + cy - 1e-12)))
     share = abs(d[0]) + abs(d[1])
-    rows = []
-    for courant, axis, component in ((cx / n_sub, 0 if d[0] > 0 else 1, d[0]),
-                                     (cy / n_sub, 2 if d[1] > 0 else 3, d[1])):
-        if courant > 0.0:        # axis: the index of (0, +-1) or (+-1, 0) in AXIS_OFFSETS
-            rows.append((axis, courant, dx * tan_friction * abs(component),
-                         abs(component) / share, dx * tan_repose * abs(component)))
-    nbr = cells.stencil[[r[0] for r in rows]]
-    if blocked is not None:          # the tool's cells are walls: a neighbour reads as itself
-        own = np.arange(cells.n)[None, :]
-        nbr = np.where(blocked[None, :] | blocked[nbr], own, nbr)
-    courant, threshold, weight, steepest = (np.array([r[k] for r in rows]) for k in range(1, 5))
-    moved, changed = slide_substeps(h, b, nbr, courant, threshold, weight, steepest, n_sub,
-                                    FILM_HEIGHT, SETTLE_TOLERANCE * dx, np.flatnonzero(h > 0.0))
+    # per axis: the index of (0, +-1) or (+-1, 0) in AXIS_OFFSETS (-1: no motion along it),
+    # the Courant number, the friction drop, the share of a film, the repose drop
+    ax, ay = abs(d[0]), abs(d[1])
+    axis_x = (0 if d[0] > 0 else 1) if cx > 0.0 else -1
+    axis_y = (2 if d[1] > 0 else 3) if cy > 0.0 else -1
+    use_blocked = blocked is not None    # the tool's cells are walls: a neighbour reads as itself
+    moved, changed = slide_substeps(
+        h, b, cells.stencil, blocked if use_blocked else _no_block(cells.n), use_blocked,
+        axis_x, axis_y, cx / n_sub, cy / n_sub, dx * tan_friction * ax, dx * tan_friction * ay,
+        ax / share, ay / share, dx * tan_repose * ax, dx * tan_repose * ay, n_sub,
+        FILM_HEIGHT, SETTLE_TOLERANCE * dx)
     return float(moved), bool(changed)
 
 
