@@ -124,10 +124,14 @@ def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked=None):
     axis_x = (0 if d[0] > 0 else 1) if cx > 0.0 else -1
     axis_y = (2 if d[1] > 0 else 3) if cy > 0.0 else -1
     use_blocked = blocked is not None    # the tool's cells are walls: a neighbour reads as itself
+
+    def drop(tan, component):            # a slope's drop (m) across one cell of an axis in use
+        return dx * tan * component if component > 0.0 else 0.0
+
     moved, changed = slide_substeps(
         h, b, cells.stencil, blocked if use_blocked else _no_block(cells.n), use_blocked,
-        axis_x, axis_y, cx / n_sub, cy / n_sub, dx * tan_friction * ax, dx * tan_friction * ay,
-        ax / share, ay / share, dx * tan_repose * ax, dx * tan_repose * ay, n_sub,
+        axis_x, axis_y, cx / n_sub, cy / n_sub, drop(tan_friction, ax), drop(tan_friction, ay),
+        ax / share, ay / share, drop(tan_repose, ax), drop(tan_repose, ay), n_sub,
         FILM_HEIGHT, SETTLE_TOLERANCE * dx)
     return float(moved), bool(changed)
 
