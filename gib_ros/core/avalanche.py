@@ -707,8 +707,10 @@ class Avalanche:
         """Wake the cells whose height differs from what this stage last left (and their
         neighbours) and remember the new heights; one pass over all cells. Returns how many
         differed. Before the first step there is nothing to compare with: it wakes all."""
-        st = self._st(state)
-        h = self._check_h(h)
+        return self._wake_changed(self._check_h(h), self._st(state))
+
+    def _wake_changed(self, h, st) -> int:
+        """:meth:`wake_changed` on heights already checked."""
         if not st.snap_valid:
             st.snap[...] = h
             st.snap_valid = True
@@ -772,6 +774,10 @@ class Avalanche:
                 self._record = np.zeros((self.n, 8))
             else:
                 self._record[...] = 0.0
+        return self._advance(h, dt, blk, st, record)
+
+    def _advance(self, h, dt, blk, st, record=False) -> float:
+        """:meth:`step` on arguments already checked (``blk`` a bool cell mask)."""
         if not st.snap_valid:
             st.snap[...] = h
             st.snap_valid = True
@@ -810,8 +816,10 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
     if not st.snap_valid:                             # a fresh state: wake what can move
         kernel.start(state.h, st)
     else:
-        kernel.wake_changed(state.h, st)              # what slide, collapse, pour wrote
-    return kernel.step(state.h, dt, blocked=blocked, state=st)
+        kernel._wake_changed(state.h, st)             # what slide, collapse, pour wrote
+    # the state's own heights, the frame's checked dt and a cell mask built by the frame:
+    # nothing to validate again
+    return kernel._advance(state.h, dt, kernel._unblocked if blocked is None else blocked, st)
 
 
 __all__ = ["Avalanche", "AvalancheState", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",
