@@ -198,7 +198,7 @@ class Container:
             arr.setflags(write=False)
         return cls(vertices=v, wall_height=wall_height, resolution=dx, nx=nx, ny=ny,
                    origin=(float(x[0]), float(y[0])), mask=mask, rim=rim, centre=(cx, cy),
-                   x=x, y=y, cells=CellVectors(mask, rim, x, y))
+                   x=x, y=y, cells=CellVectors(mask, rim, x, y, centre=(cx, cy)))
 
     @property
     def shape(self) -> tuple:
@@ -246,10 +246,12 @@ class CellVectors:
     dcol), **or k itself where that neighbour is outside** (a wall), so one gather gives a
     neighbour's value and a wall reads as the cell itself; ``stencil`` (8 x n): the eight
     of them stacked, axis offsets first (AXIS_OFFSETS + DIAGONAL_OFFSETS); ``distance``
-    (8): their distances in cells; ``rim`` (indices): cells next to a wall.
+    (8): their distances in cells; ``rim`` (indices): cells next to a wall; ``xc``, ``yc``
+    (n, m): the centres relative to ``centre`` (the container's centre, m), what the tilted
+    bottom is computed from every frame (:func:`gib_ros.core.gravity.orient`).
     """
 
-    def __init__(self, mask, rim, x, y):
+    def __init__(self, mask, rim, x, y, centre=(0.0, 0.0)):
         self.rows, self.cols = np.nonzero(mask)
         self.n = int(self.rows.size)
         index = np.full(mask.shape, -1, dtype=np.intp)
@@ -268,9 +270,13 @@ class CellVectors:
         self.distance = np.array([math.hypot(*o) for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
         self.x = x[self.cols].astype(float)
         self.y = y[self.rows].astype(float)
+        self.centre = (float(centre[0]), float(centre[1]))
+        self.xc = self.x - self.centre[0]
+        self.yc = self.y - self.centre[1]
         self.rim = np.nonzero(rim[self.rows, self.cols])[0]
         self.index = index
-        for arr in (self.rows, self.cols, self.stencil, self.x, self.y, self.rim, self.index,
+        for arr in (self.rows, self.cols, self.stencil, self.x, self.y, self.xc, self.yc,
+                    self.rim, self.index,
                     *self.neighbour.values(), *self.inside.values()):
             arr.setflags(write=False)
 

@@ -92,7 +92,10 @@ def orient(g, cells, centre) -> Orientation:
     b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`, ``centre``: the
     container's centre, m)."""
     up = -g
-    b = bottom_elevation(g, cells.x, cells.y, centre, vectors=True, unit=True)
+    if (float(centre[0]), float(centre[1])) == cells.centre:     # the cells' own centring
+        b = _tilted_plane(g, cells.xc, cells.yc)
+    else:
+        b = bottom_elevation(g, cells.x, cells.y, centre, vectors=True, unit=True)
     tipped = b is None
     b_slope = 0.0
     if b is not None:
@@ -127,12 +130,21 @@ def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = Fa
     the result is (ny, nx); with ``vectors`` True they are the cells' own coordinates (m)
     and the result has their shape. ``unit``: g is already a unit vector.
     """
-    u = -(g if unit else unit_gravity(g))
-    if u[2] <= math.cos(math.radians(TIPPED_OVER_DEG)):
-        return None
     if not vectors:
         x, y = x[None, :], y[:, None]
-    return (u[0] * (x - centre[0]) + u[1] * (y - centre[1])) / u[2]
+    return _tilted_plane(g if unit else unit_gravity(g), x - centre[0], y - centre[1])
+
+
+_COS_TIPPED_OVER = math.cos(math.radians(TIPPED_OVER_DEG))
+
+
+def _tilted_plane(g, xc, yc):
+    """b = (u_x xc + u_y yc) / u_z for unit gravity ``g`` (u = -g) at coordinates ``xc``,
+    ``yc`` (m) relative to the container centre; None if tipped over."""
+    ux, uy, uz = -float(g[0]), -float(g[1]), -float(g[2])
+    if uz <= _COS_TIPPED_OVER:
+        return None
+    return (ux * xc + uy * yc) / uz
 
 
 # --- Tilt input (the Wiimote/stdin bridge): robust directions, the tilt limit, a yaw-free
