@@ -69,7 +69,7 @@ cone is under-filled and every R is 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -129,8 +129,9 @@ def steps_for(material) -> int:
     return max(1, int(round(STEPS_PER_VISCOSITY * material.viscosity)))
 
 
-@dataclass(frozen=True)
-class _ActiveCollapse:
+class _ActiveCollapse(NamedTuple):
+    """One collapse in progress (immutable: a state's copy shares it; a named tuple, as a
+    new one is made for every collapse in every frame)."""
     cells: np.ndarray       # int cell indices of the collapse area (ascending)
     per_frame: np.ndarray   # m per cell of ``cells``, the part of the TS one frame applies
     remaining: int          # frames still to apply
@@ -239,6 +240,12 @@ class TSCollapse:
         self._level.setflags(write=False)     # one (one compiled signature, not two)
         self._x0, self._y0 = container.origin
         self._rim_top = container.wall_height * (1.0 - 1e-9)
+        # the arguments of ts_search.find_and_judge that are fixed with the container
+        self._grid_args = (self._nb, self._inv_dist, self._rim_mask, self._rim_top)
+        self._cell_args = (cells.x, cells.y, cells.rows, cells.cols, cells.index, self._x0,
+                           self._y0, container.resolution, container.wall_height)
+        self._limit_args = (MIN_HEIGHT, MIN_APEX_HEIGHT, MAX_DECISIONS_PER_FRAME,
+                            MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)
 
     def new_state(self) -> TSState:
         """No collapse in progress."""
@@ -433,14 +440,10 @@ class TSCollapse:
         busy = state.busy_area()
         if blocked is not None:               # the tool's cells act as a collapse in progress
             busy = blocked.copy() if busy is None else (busy | blocked)
-        c = self.container
         apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
-            phi, h, self._level if b is None else b, self._nb, self._inv_dist, self._rim_mask,
-            self._rim_top, self._no_cells if busy is None else busy, busy is not None,
-            self.cells.x, self.cells.y, self.cells.rows, self.cells.cols, self.cells.index,
-            self._x0, self._y0, c.resolution, c.wall_height, float(b_slope), tan_repose,
-            self._steep_limit(tan_repose), MIN_HEIGHT, MIN_APEX_HEIGHT,
-            MAX_DECISIONS_PER_FRAME, MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)
+            phi, h, self._level if b is None else b, *self._grid_args,
+            self._no_cells if busy is None else busy, busy is not None, *self._cell_args,
+            float(b_slope), tan_repose, self._steep_limit(tan_repose), *self._limit_args)
         if apexes.shape[0] == 0:
             return []
         unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
