@@ -76,24 +76,28 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     if state.orientation.tipped:
         return _tip_out(scene, state)
     n = 1 if scene.avalanche is None else max(1, math.ceil(dt / MAX_SUBFRAME_S - 1e-6))
-    total = StepResult()
-    for _ in range(n):
-        res = _subframe(scene, state, dt / n)
-        total.events += res.events
-        total.spilled_volume += res.spilled_volume
-        total.slid_volume += res.slid_volume
-        total.collapsed_volume += res.collapsed_volume
-        total.avalanche_volume += res.avalanche_volume
-        total.pushed_volume += res.pushed_volume
-        total.swept_cells += res.swept_cells
-        total.moved = total.moved or res.moved
-        if state.settled:
-            break
+    if n == 1:                                       # the usual frame: one pass, one result
+        total = _subframe(scene, state, dt)
+    else:
+        total = StepResult()
+        for _ in range(n):
+            res = _subframe(scene, state, dt / n)
+            total.events += res.events
+            total.spilled_volume += res.spilled_volume
+            total.slid_volume += res.slid_volume
+            total.collapsed_volume += res.collapsed_volume
+            total.avalanche_volume += res.avalanche_volume
+            total.pushed_volume += res.pushed_volume
+            total.swept_cells += res.swept_cells
+            total.moved = total.moved or res.moved
+            if state.settled:
+                break
+        if total.spilled_volume > 0.0:               # one spill event a frame
+            total.events = [e for e in total.events if not isinstance(e, SpillEvent)]
+            total.events.append(SpillEvent(volume=total.spilled_volume,
+                                           total_spilled=state.spilled,
+                                           model=scene.collapse_model))
     total.volume = state.rest_volume = state.volume(container)
-    if total.spilled_volume > 0.0:                   # one spill event a frame
-        total.events = [e for e in total.events if not isinstance(e, SpillEvent)]
-        total.events.append(SpillEvent(volume=total.spilled_volume,
-                                       total_spilled=state.spilled, model=scene.collapse_model))
     return total
 
 
