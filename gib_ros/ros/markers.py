@@ -25,10 +25,25 @@ Two markers, with stable namespaces and ids so that RViz replaces them in place:
   CYLINDER for a disc, at the tool's pose; DELETE once it is lifted out.
 
 All are in ``frame_id`` (the container frame of gib/height_field, z along the walls) with
-an identity pose (the tool: its own). Every float field is given a Python float: in these
-rosidl wheels an int in a float64 field serializes as a denormal.
+an identity pose (the tool: its own).
+
+How it is built: each marker is first a dict of its field values (``_surface``, ``_rim``,
+``_tool``; the surface's points are :func:`surface_mesh`'s (N, 3) array, its colours
+:func:`height_colors`' (N, 4)), which :func:`gib_ros.ros.cdr.serialize` writes as the
+message's CDR bytes, the arrays as numpy blocks: no Python object per vertex.
+:func:`marker_array_cdr` is those bytes, what the node publishes on gib/markers
+(``Publisher.publish`` takes serialized bytes as they are): 1.2-1.9 ms for a 2,900-point
+surface on this shared 2-core host. The message objects (:func:`marker_array`,
+:func:`surface_marker`...) are the same bytes read back with ``deserialize_message``, so
+there is one implementation and they are exactly what a subscriber gets; reading back costs
+7-10 us a point (20-30 ms for that surface), so they are for tests and for drawing a
+recorded field, not for the node. The writer converts every number to its field's type (an
+int input is an exact float64; these rosidl wheels had serialized an int set on a float64
+field as a denormal).
 """
 import numpy as np
+
+from . import cdr
 
 NS_SURFACE = 'gib/surface'
 NS_RIM = 'gib/rim'
@@ -51,9 +66,10 @@ HEIGHT_RAMP = ((0.0, 0.42, 0.25, 0.10),
 #: channel show no more), so a surface has at most this many distinct colours.
 COLOR_LEVELS = 256
 #: The surface marker shows at most this many grid cells (a 64 x 64 grid): a finer height
-#: field is drawn on every k-th row and column. One vertex costs about a microsecond of
-#: Python to build, and on the node's executor a 145 x 145 field's marker stalled the poses
-#: by about 100 ms; a display needs no more.
+#: field is drawn on every k-th row and column; a display needs no more. (Set when one
+#: vertex was Python objects and a 145 x 145 field's marker stalled the node by about
+#: 100 ms; as CDR bytes that full surface would be about 2 ms but 0.7 MB a message, the
+#: 64 x 64 one 0.09 MB.)
 MAX_SURFACE_CELLS = 64 * 64
 
 # Corners of the grid square whose lower-left cell is (r, c), as (drow, dcol):
@@ -155,12 +171,69 @@ def height_colors(z, wall_height):
     return np.column_stack(rgb + [np.ones_like(t)])
 
 
-def _header(marker, frame_id, stamp):
-    marker.header.frame_id = frame_id
-    if stamp is not None:
-        marker.header.stamp = stamp
-    o = marker.pose.orientation
-    o.x, o.y, o.z, o.w = 0.0, 0.0, 0.0, 1.0
+def _marker(ns, frame_id, stamp, **fields):
+    """The field values of one Marker (the form :func:`gib_ros.ros.cdr.serialize` takes):
+    ``ns`` id MARKER_ID in ``frame_id``, stamped ``stamp`` (None: zero), with ``fields``;
+    every other field at its default (the pose: identity, a Quaternion's default w = 1)."""
+    return dict(header={'stamp': stamp, 'frame_id': frame_id}, ns=ns, id=MARKER_ID, **fields)
+
+
+def _xyz(x, y, z):
+    return {'x': x, 'y': y, 'z': z}
+
+
+def _rgba(rgba):
+    return dict(zip('rgba', rgba))
+
+
+def _message(fields):
+    """The visualization_msgs/Marker of ``fields``: their serialized bytes read back, so it
+    is what a subscriber gets."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import Marker
+    return deserialize_message(cdr.serialize(Marker, fields), Marker)
+
+
+def _surface(heights, origin, resolution, wall_height, mask, frame_id, stamp):
+    from visualization_msgs.msg import Marker
+    points = surface_mesh(heights, origin, resolution, mask)
+    if len(points) == 0:
+        return _marker(NS_SURFACE, frame_id, stamp, type=Marker.TRIANGLE_LIST,
+                       action=Marker.DELETE)
+    return _marker(NS_SURFACE, frame_id, stamp, type=Marker.TRIANGLE_LIST, action=Marker.ADD,
+                   scale=_xyz(1.0, 1.0, 1.0), color=_rgba((1.0, 1.0, 1.0, 1.0)),
+                   points=points, colors=height_colors(points[:, 2], wall_height))
+
+
+def _rim(polygon, wall_height, frame_id, stamp):
+    from visualization_msgs.msg import Marker
+    v = np.asarray(polygon, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+        raise ValueError('polygon must be a list of at least 3 [x, y] pairs, got shape %s'
+                         % (v.shape,))
+    ring = np.vstack([v, v[:1]])
+    return _marker(NS_RIM, frame_id, stamp, type=Marker.LINE_STRIP, action=Marker.ADD,
+                   scale=_xyz(RIM_LINE_WIDTH, 0.0, 0.0), color=_rgba(RIM_COLOR),
+                   points=np.column_stack([ring, np.full(len(ring), float(wall_height))]))
+
+
+def _tool(tool, pose, wall_height, frame_id, stamp):
+    import math
+    from visualization_msgs.msg import Marker
+    if pose is None:
+        return _marker(NS_TOOL, frame_id, stamp, action=Marker.DELETE)
+    z0 = max(float(pose.z), 0.0)
+    if tool.shape == 'disc':
+        kind = Marker.CYLINDER
+        scale = _xyz(2.0 * tool.radius, 2.0 * tool.radius, DISC_MARKER_THICKNESS)
+    else:
+        kind = Marker.CUBE
+        scale = _xyz(tool.thickness, tool.width, max(float(wall_height) - z0, 0.01))
+    half = math.radians(float(pose.yaw_deg)) / 2.0
+    return _marker(NS_TOOL, frame_id, stamp, type=kind, action=Marker.ADD,
+                   pose={'position': _xyz(pose.x, pose.y, z0 + 0.5 * scale['z']),
+                         'orientation': {'z': math.sin(half), 'w': math.cos(half)}},
+                   scale=scale, color=_rgba(TOOL_COLOR))
 
 
 def surface_marker(heights, origin, resolution, wall_height, *, mask=None,
@@ -169,59 +242,15 @@ def surface_marker(heights, origin, resolution, wall_height, *, mask=None,
     the field holds material). ``stamp``: a builtin_interfaces/Time or None.
 
     The points are those of :func:`surface_mesh`, the colours those of
-    :func:`height_colors`. Python message objects are what costs (about 1.5 us each), so a
-    grid vertex shared by several triangles is one Point object listed in each of them, and
-    a colour one ColorRGBA object per level used: about 6 times fewer objects than points.
+    :func:`height_colors` of their heights (as float32).
     """
-    from geometry_msgs.msg import Point
-    from std_msgs.msg import ColorRGBA
-    from visualization_msgs.msg import Marker
-    m = Marker()
-    _header(m, frame_id, stamp)
-    m.ns, m.id = NS_SURFACE, MARKER_ID
-    m.type = Marker.TRIANGLE_LIST
-    h, _, _ = _cells(heights, mask)
-    corners = surface_triangles(heights, mask).reshape(-1, 2)
-    if len(corners) == 0:
-        m.action = Marker.DELETE
-        return m
-    m.action = Marker.ADD
-    m.scale.x, m.scale.y, m.scale.z = 1.0, 1.0, 1.0
-    m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 1.0, 1.0, 1.0
-    cells, where = np.unique(corners[:, 0] * h.shape[1] + corners[:, 1], return_inverse=True)
-    rows, cols = np.divmod(cells, h.shape[1])
-    z = h[rows, cols]
-    points = [Point(x=x, y=y, z=zz) for x, y, zz in zip(
-        (float(origin[0]) + cols * float(resolution)).tolist(),
-        (float(origin[1]) + rows * float(resolution)).tolist(), z.tolist())]
-    levels, level_of = np.unique(color_levels(z, wall_height), return_inverse=True)
-    palette = [ColorRGBA(r=r, g=g, b=b, a=a) for r, g, b, a in height_colors(
-        levels / float(COLOR_LEVELS - 1) * float(wall_height), wall_height).tolist()]
-    colors = [palette[k] for k in level_of.reshape(-1).tolist()]
-    where = where.reshape(-1).tolist()
-    m.points = [points[i] for i in where]
-    m.colors = [colors[i] for i in where]
-    return m
+    return _message(_surface(heights, origin, resolution, wall_height, mask, frame_id, stamp))
 
 
 def rim_marker(polygon, wall_height, *, frame_id='container', stamp=None):
     """visualization_msgs/Marker ``gib/rim``: LINE_STRIP of the polygon (N x 2, m) at
     z = wall_height (m), closed."""
-    from geometry_msgs.msg import Point
-    from visualization_msgs.msg import Marker
-    v = np.asarray(polygon, dtype=float)
-    if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
-        raise ValueError('polygon must be a list of at least 3 [x, y] pairs, got shape %s'
-                         % (v.shape,))
-    m = Marker()
-    _header(m, frame_id, stamp)
-    m.ns, m.id = NS_RIM, MARKER_ID
-    m.type, m.action = Marker.LINE_STRIP, Marker.ADD
-    m.scale.x = float(RIM_LINE_WIDTH)
-    m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in RIM_COLOR)
-    z = float(wall_height)
-    m.points = [Point(x=x, y=y, z=z) for x, y in np.vstack([v, v[:1]]).tolist()]
-    return m
+    return _message(_rim(polygon, wall_height, frame_id, stamp))
 
 
 def tool_marker(tool, pose, wall_height, *, frame_id='container', stamp=None):
@@ -229,31 +258,7 @@ def tool_marker(tool, pose, wall_height, *, frame_id='container', stamp=None):
     width, thickness, radius in m), ``pose`` its ToolPose (x, y, z in m, yaw_deg) or None
     (lifted out: action DELETE). A blade is a CUBE from its lowest edge z up to the wall
     height (at least a centimetre tall), a disc a CYLINDER DISC_MARKER_THICKNESS thick."""
-    import math
-    from visualization_msgs.msg import Marker
-    m = Marker()
-    _header(m, frame_id, stamp)
-    m.ns, m.id = NS_TOOL, MARKER_ID
-    if pose is None:
-        m.action = Marker.DELETE
-        return m
-    m.action = Marker.ADD
-    z0 = max(float(pose.z), 0.0)
-    if tool.shape == 'disc':
-        m.type = Marker.CYLINDER
-        m.scale.x = m.scale.y = 2.0 * float(tool.radius)
-        m.scale.z = float(DISC_MARKER_THICKNESS)
-    else:
-        m.type = Marker.CUBE
-        m.scale.x, m.scale.y = float(tool.thickness), float(tool.width)
-        m.scale.z = max(float(wall_height) - z0, 0.01)
-    p = m.pose.position
-    p.x, p.y, p.z = float(pose.x), float(pose.y), z0 + 0.5 * float(m.scale.z)
-    half = math.radians(float(pose.yaw_deg)) / 2.0
-    o = m.pose.orientation
-    o.x, o.y, o.z, o.w = 0.0, 0.0, math.sin(half), math.cos(half)
-    m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in TOOL_COLOR)
-    return m
+    return _message(_tool(tool, pose, wall_height, frame_id, stamp))
 
 
 def display_grid(heights, resolution, mask=None, max_cells=MAX_SURFACE_CELLS):
@@ -270,20 +275,31 @@ def display_grid(heights, resolution, mask=None, max_cells=MAX_SURFACE_CELLS):
     return heights[::k, ::k], resolution * k, coarse_mask
 
 
-def marker_array(heights, origin, resolution, polygon, wall_height, *, mask=None,
-                 frame_id='container', stamp=None, tool=None):
-    """visualization_msgs/MarkerArray [surface, rim] of one height field (see the module
-    docstring; a grid of more than MAX_SURFACE_CELLS cells is drawn on a coarser one,
-    :func:`display_grid`), and the tool when ``tool`` = (Tool, ToolPose or None) is given;
-    published on gib/markers."""
+def marker_array_cdr(heights, origin, resolution, polygon, wall_height, *, mask=None,
+                     frame_id='container', stamp=None, tool=None):
+    """The serialized visualization_msgs/MarkerArray [surface, rim] of one height field (see
+    the module docstring; a grid of more than MAX_SURFACE_CELLS cells is drawn on a coarser
+    one, :func:`display_grid`), and the tool when ``tool`` = (Tool, ToolPose or None) is
+    given: CDR bytes with their encapsulation header, what the node publishes on
+    gib/markers (``Publisher.publish`` takes them as they are)."""
     from visualization_msgs.msg import MarkerArray
     heights, resolution, mask = display_grid(heights, resolution, mask)
-    out = [surface_marker(heights, origin, resolution, wall_height, mask=mask,
-                          frame_id=frame_id, stamp=stamp),
-           rim_marker(polygon, wall_height, frame_id=frame_id, stamp=stamp)]
+    out = [_surface(heights, origin, resolution, wall_height, mask, frame_id, stamp),
+           _rim(polygon, wall_height, frame_id, stamp)]
     if tool is not None:
-        out.append(tool_marker(tool[0], tool[1], wall_height, frame_id=frame_id, stamp=stamp))
-    return MarkerArray(markers=out)
+        out.append(_tool(tool[0], tool[1], wall_height, frame_id, stamp))
+    return cdr.serialize(MarkerArray, {'markers': out})
+
+
+def marker_array(heights, origin, resolution, polygon, wall_height, *, mask=None,
+                 frame_id='container', stamp=None, tool=None):
+    """The same MarkerArray as message objects: :func:`marker_array_cdr`'s bytes read back
+    (``deserialize_message``), so they are what a subscriber of gib/markers gets."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+    return deserialize_message(marker_array_cdr(
+        heights, origin, resolution, polygon, wall_height, mask=mask, frame_id=frame_id,
+        stamp=stamp, tool=tool), MarkerArray)
 
 
 def marker_array_from_grid_info(heights, info, *, stamp=None):

@@ -283,9 +283,9 @@ def test_node_markers_follow_the_field_and_the_rim_follows_the_polygon(ros_conte
     assert _stamp_ns(late[-1].markers[0].header) == _stamp_ns(arrays[-1].markers[0].header)
 
 
-def test_surface_marker_is_surface_mesh_with_shared_objects():
+def test_surface_marker_is_surface_mesh():
     """The marker's points are surface_mesh's, in order, and its colours height_colors' of
-    them, though a grid vertex is one Point object and a colour level one ColorRGBA."""
+    them (float32, as ColorRGBA holds them)."""
     sim = Simulator({'initial': {'preset': 'pile', 'volume': 4e-4}})
     c = sim.container
     h = convert.height_field_array(sim)
@@ -293,11 +293,9 @@ def test_surface_marker_is_surface_mesh_with_shared_objects():
     pts = np.array([(p.x, p.y, p.z) for p in m.points])
     assert np.array_equal(pts, markers.surface_mesh(h, c.origin, c.resolution, c.mask))
     col = np.array([(k.r, k.g, k.b, k.a) for k in m.colors])
-    assert np.array_equal(col, markers.height_colors(pts[:, 2], c.wall_height))
-    assert len({id(p) for p in m.points}) < len(m.points) / 3
-    assert len({id(k) for k in m.colors}) <= markers.COLOR_LEVELS
-    back = deserialize_message(serialize_message(MarkerArray(markers=[m])), MarkerArray)
-    assert [(p.x, p.y, p.z) for p in back.markers[0].points] == [tuple(p) for p in pts]
+    assert np.array_equal(col, markers.height_colors(pts[:, 2], c.wall_height)
+                          .astype(np.float32))
+    assert len({tuple(k) for k in col}) <= markers.COLOR_LEVELS
 
 
 def test_colours_are_the_ramp_at_the_nearest_level():
