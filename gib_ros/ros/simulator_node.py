@@ -19,7 +19,9 @@ absolute ``/diagnostics``):
   shows (a keep-alive while paused repeats the last one).
 * pub ``gib/markers`` visualization_msgs/MarkerArray (reliable, transient_local, keep_last 1):
   the surface, the rim and the tool (:mod:`gib_ros.ros.markers`) when the field changed, at
-  most ``marker_rate_hz`` times a second, stamped like the field they show.
+  most ``marker_rate_hz`` times a second, stamped like the field they show. Published as
+  CDR bytes written from numpy arrays (:func:`markers.marker_array_cdr`), not message
+  objects: about 1.5 ms on the executor instead of 8-10 ms.
 * pub ``gib/grid_info`` std_msgs/String JSON (reliable, transient_local, keep_last 1).
 * pub ``gib/collapse_events`` std_msgs/String JSON, one per event (reliable, keep_last 200):
   kinds collapse, spill and push (a frame in which the tool moved material: volume, spilled,
@@ -43,6 +45,7 @@ from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
@@ -261,16 +264,20 @@ class GibSimulatorNode(Node):
         now = self.get_clock().now()
         self._publish_field(now, now)
 
-    def marker_array(self):
-        """The gib/markers message of the current heights (what publish_markers_if_due
-        sends)."""
+    def marker_array_cdr(self):
+        """The gib/markers message of the current heights, serialized (what
+        publish_markers_if_due publishes: :func:`markers.marker_array_cdr`)."""
         with self._lock:
             c = self._sim.container
             tool = (self._sim.tool, self._sim.tool_pose) if self._tool_shown else None
-            return markers.marker_array(convert.height_field_array(self._sim), c.origin,
-                                        c.resolution, c.vertices, c.wall_height, mask=c.mask,
-                                        frame_id=self._values['frame_id'],
-                                        stamp=self._field_stamp.to_msg(), tool=tool)
+            return markers.marker_array_cdr(
+                convert.height_field_array(self._sim), c.origin, c.resolution, c.vertices,
+                c.wall_height, mask=c.mask, frame_id=self._values['frame_id'],
+                stamp=self._field_stamp.to_msg(), tool=tool)
+
+    def marker_array(self):
+        """The same as a visualization_msgs/MarkerArray, as a subscriber gets it."""
+        return deserialize_message(self.marker_array_cdr(), MarkerArray)
 
     def publish_markers_if_due(self):
         """gib/markers, if the field changed since it was last published (the marker
@@ -279,8 +286,8 @@ class GibSimulatorNode(Node):
             if not self._markers_due:
                 return
             self._markers_due = False
-            msg = self.marker_array()
-        self._markers_pub.publish(msg)
+            data = self.marker_array_cdr()
+        self._markers_pub.publish(data)
 
     def diagnostics_report(self):
         """The diagnostics.Report of now (starts a new 'since last report' period)."""
