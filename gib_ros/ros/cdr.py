@@ -66,6 +66,9 @@ class _Message:
         formats = {k.struct.format if isinstance(k, _Primitive) else None
                    for _, k, _ in self.fields}
         self.block = _BLOCKS.get(formats.pop()) if len(formats) == 1 else None
+        # the bytes of a field of this type left at its default, by (offset mod 8, pad):
+        # they depend on nothing else, and a Marker has six such (pose, lifetime, texture...)
+        self.default_bytes = {}
 
 
 class _String:
@@ -133,7 +136,20 @@ class _Writer:
                 v = value.get(name, default)
             else:
                 v = getattr(value, name)
-            self.field(kind, v)
+            if v is default and isinstance(kind, _Message):
+                self.default_message(kind, default)
+            else:
+                self.field(kind, v)
+
+    def default_message(self, msg, default):
+        key = ((len(self.buf) - len(ENCAPSULATION)) % 8, self.pad)
+        data = msg.default_bytes.get(key)
+        if data is None:
+            start = len(self.buf)
+            self.message(msg, default)
+            msg.default_bytes[key] = bytes(self.buf[start:])
+        else:
+            self.buf += data
 
     def field(self, kind, value):
         if isinstance(kind, _Primitive):

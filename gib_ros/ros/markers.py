@@ -121,8 +121,6 @@ def surface_triangles(heights, mask=None):
     rows, cols = h.shape
     found = []
     if rows >= 2 and cols >= 2:
-        r0, c0 = np.mgrid[0:rows - 1, 0:cols - 1]
-
         def corner(a, off):
             return a[off[0]:off[0] + rows - 1, off[1]:off[1] + cols - 1]
 
@@ -131,9 +129,8 @@ def surface_triangles(heights, mask=None):
             if missing is not None:
                 ok &= ~corner(vertex, missing)
             ok &= corner(full, tri[0]) | corner(full, tri[1]) | corner(full, tri[2])
-            rr, cc = r0[ok], c0[ok]
-            found.append(np.stack([np.stack([rr + dr, cc + dc], axis=-1) for dr, dc in tri],
-                                  axis=1))
+            # the squares' lower-left cells in row-major order, plus the triangle's corners
+            found.append(np.argwhere(ok)[:, None, :] + np.array(tri)[None, :, :])
     if not found:
         return np.zeros((0, 3, 2), dtype=int)
     return np.concatenate(found, axis=0).astype(int)
