@@ -16,7 +16,10 @@ paper's equations); this module holds the loops it runs every frame, compiled wi
 
 Heights in m, coordinates in m, cell vectors as in
 :class:`gib_ros.core.container.CellVectors`. No kernel here allocates per cell unless it
-returns a cell vector.
+returns a cell vector. Arrays are allocated with ``np.empty`` only (then filled by a loop or
+a slice): each of numba's ``np.zeros``, ``np.ones``, ``np.arange`` and ``np.empty_like`` is
+another compile at a cold start (50-100 ms each, per argument types), and so is each
+further signature of a kernel (a literal or a non-contiguous argument).
 """
 from __future__ import annotations
 
@@ -68,7 +71,8 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
     one per entry of idx, may be inf) of it? Exact discs when the pairs are few, else the
     enclosing squares from one summed-area table, O(1) a candidate (the square holds the
     disc, so this errs towards True)."""
-    out = np.zeros(idx.size, dtype=np.bool_)
+    out = np.empty(idx.size, dtype=np.bool_)
+    out[:] = False
     if idx.size * marked.size <= 20_000:
         for a in range(idx.size):
             i = idx[a]
@@ -78,7 +82,8 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
                     out[a] = True
                     break
         return out
-    table = np.zeros((ny + 1, nx + 1))
+    table = np.empty((ny + 1, nx + 1))
+    table[:] = 0.0
     for m in marked:
         table[rows[m] + 1, cols[m] + 1] = 1.0
     for r in range(1, ny + 1):
@@ -172,8 +177,9 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
         hs[k] = h[order[k]]
         xs[k] = x[order[k]]
         ys[k] = y[order[k]]
-    alive = np.ones(m, dtype=np.bool_)
-    group = np.zeros(m, dtype=np.bool_)
+    alive = np.empty(m, dtype=np.bool_)
+    alive[:] = True
+    group = np.empty(m, dtype=np.bool_)            # cleared for each kept candidate
     stack = np.empty(m, dtype=np.int64)
     kept = np.empty((m, 4))
     n_kept = 0
@@ -276,8 +282,8 @@ def judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose, x0,
     the rim), over the cells within ``reach[k]`` m (beyond it the cone is below the bottom;
     inf: every cell). ``index`` (ny, nx): the cell of each grid node or -1."""
     k = apexes.shape[0]
-    ratio = np.ones(k)
-    v_gib = np.zeros(k)
+    ratio = np.empty(k)
+    v_gib = np.empty(k)
     for a in range(k):
         cells, cone, _ = cone_and_radius(apexes[a], reach[a], b, x, y, index, is_rim,
                                          wall_height, tan_repose, x0, y0, dx)
@@ -287,8 +293,7 @@ def judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose, x0,
             vp += cone[m]
             vg += min(h[cells[m]], cone[m])
         v_gib[a] = vg
-        if vp > 0.0:
-            ratio[a] = vg / vp
+        ratio[a] = vg / vp if vp > 0.0 else 1.0
     return ratio, v_gib
 
 
@@ -314,7 +319,10 @@ def cone_apex(c, floor, cap, total):
             points[j] = c[i] + cap[i]
             change[j] = -1.0
             j += 1
-    order = stable_order(points, np.arange(points.size), 1.0)
+    order = np.empty(points.size, dtype=np.int64)
+    for i in range(points.size):
+        order[i] = i
+    order = stable_order(points, order, 1.0)
     points = points[order]
     change = change[order]
     goal = total - 1e-15 * max(abs(total), 1.0)
@@ -376,23 +384,16 @@ def area_radius(h_apex, b_slope, tan_repose):
 def area_reach(apexes, b_slope, tan_repose, dx):
     """Per apex row (x, y, phi, h): the distance (m) beyond which its cone is below the
     bottom, with a margin for the round-off of a level's potential and one cell."""
-    tie = level_tolerance(apexes[:, 2])
-    reach = area_radius(apexes[:, 3] + tie, b_slope, tan_repose)
+    column = np.empty(apexes.shape[0])     # a contiguous copy: level_tolerance then has the
+    for k in range(column.size):           # one signature its other callers give it
+        column[k] = apexes[k, 2]
+    tie = level_tolerance(column)
+    for k in range(column.size):
+        column[k] = apexes[k, 3] + tie
+    reach = area_radius(column, b_slope, tan_repose)
     for k in range(reach.size):
         reach[k] = reach[k] * (1.0 + 1e-6) + dx
     return reach
-
-
-@njit
-def _select(values, flags, wanted):
-    """The entries of ``values`` whose flag is ``wanted`` (a loop: compiles fast)."""
-    out = np.empty_like(values)
-    count = 0
-    for k in range(values.size):
-        if flags[k] == wanted:
-            out[count] = values[k]
-            count += 1
-    return out[:count]
 
 
 @njit
@@ -415,7 +416,13 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, 
             radius[k] = h[idx[k]]
         radius = area_radius(radius, b_slope, tan_repose)
         keep = within(idx, radius + dx, steep, x, y, rows, cols, ny, nx, dx)
-        idx, radius = _select(idx, keep, True), _select(radius, keep, True)
+        count = 0                                  # keep those in place (idx and radius
+        for k in range(idx.size):                  # are this call's own arrays)
+            if keep[k]:
+                idx[count] = idx[k]
+                radius[count] = radius[k]
+                count += 1
+        idx, radius = idx[:count], radius[:count]
         if idx.size > decisions and has_busy:
             owned = np.empty(busy.size, dtype=np.int64)
             n_owned = 0
@@ -424,10 +431,14 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, 
                     owned[n_owned] = i
                     n_owned += 1
             near = within(idx, radius, owned[:n_owned], x, y, rows, cols, ny, nx, dx)
-            idx = _select(idx, near, False)
+            count = 0
+            for k in range(idx.size):
+                if not near[k]:
+                    idx[count] = idx[k]
+                    count += 1
+            idx = idx[:count]
     if idx.size == 0:
-        empty = np.zeros((0, 4))
-        return empty, np.zeros(0), np.ones(0), np.zeros(0)
+        return np.empty((0, 4)), np.empty(0), np.empty(0), np.empty(0)
     apexes = reduce_candidates(phi, h, idx, x, y, tan_repose, decisions, budget, most)
     reach = area_reach(apexes, b_slope, tan_repose, dx)
     ratio, v_gib = judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose,
