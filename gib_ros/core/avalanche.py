@@ -324,117 +324,110 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
             hup[i] = hi if hi > fall else fall
             if hup[i] > hmax:
                 hmax = hup[i]
-        if hmax == 0.0:
-            # nothing can flow: keep only the blocked and the waiting cells awake
-            n2 = 0
+        if hmax > 0.0:                             # else nothing can flow
+            remaining = dt - t
+            vmax = speed_coeff * math.sqrt(g * hmax)
+            tau = courant * dx / vmax
+            last = tau >= remaining
+            if last:
+                tau = remaining
+            # D: downhill (a topological order of the flow graph, which has no cycle: phi falls
+            # along every edge): outflow = min(advected, inflow + loss cap). A donor done pushes
+            # its fluxes, and the height it is fed from, on to its receivers.
+            head = 0
+            tail = 0
             for p in range(count):
                 i = lst[p]
-                if keep[i]:
-                    n2 = add(i, epoch + 1, 1 - cur, n2)
-            cur = 1 - cur
-            count = n2
-            epoch += 1
-            break
-        remaining = dt - t
-        vmax = speed_coeff * math.sqrt(g * hmax)
-        tau = courant * dx / vmax
-        last = tau >= remaining
-        if last:
-            tau = remaining
-        # D: downhill (a topological order of the flow graph, which has no cycle: phi falls
-        # along every edge): outflow = min(advected, inflow + loss cap). A donor done pushes
-        # its fluxes, and the height it is fed from, on to its receivers.
-        head = 0
-        tail = 0
-        for p in range(count):
-            i = lst[p]
-            if indeg[i] == 0:
-                order[tail] = i
-                tail += 1
-        while head < tail:
-            i = order[head]
-            head += 1
-            donor = False                          # its shares are set (its rate may have
-            for o in range(8):                     # underflowed to 0 on a film of 1e-300 m)
-                if flux[i, o] > 0.0:
-                    donor = True
-                    break
-            if not donor:
-                continue
-            advected = speed_coeff * math.sqrt(g * hup[i]) * rate[i] * tau
-            if h[i] - advected <= tol:             # a film thinner than tol leaves whole
-                advected = h[i]
-            out = min(h[i], advected, inflow[i] + cap_out[i])
-            for o in range(8):
-                s = flux[i, o]
-                if s > 0.0:
-                    f = out * s
-                    flux[i, o] = f
-                    k = nb[i, o]
+                if indeg[i] == 0:
+                    order[tail] = i
+                    tail += 1
+            while head < tail:
+                i = order[head]
+                head += 1
+                donor = False                          # its shares are set (its rate may have
+                for o in range(8):                     # underflowed to 0 on a film of 1e-300 m)
+                    if flux[i, o] > 0.0:
+                        donor = True
+                        break
+                if not donor:
+                    continue
+                advected = speed_coeff * math.sqrt(g * hup[i]) * rate[i] * tau
+                if h[i] - advected <= tol:             # a film thinner than tol leaves whole
+                    advected = h[i]
+                out = min(h[i], advected, inflow[i] + cap_out[i])
+                for o in range(8):
+                    s = flux[i, o]
+                    if s > 0.0:
+                        f = out * s
+                        flux[i, o] = f
+                        k = nb[i, o]
+                        if f > 0.0:
+                            inflow[k] += f
+                            if hup[i] > hup[k]:
+                                hup[k] = hup[i]
+                        indeg[k] -= 1
+                        if indeg[k] == 0:
+                            order[tail] = k
+                            tail += 1
+            # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows
+            # (a cell's donors come before it in the order, so its inflow is still as pushed).
+            for q in range(tail - 1, -1, -1):
+                k = order[q]
+                if cap_in[k] == 0.0:
+                    continue
+                allowed = cap_in[k]
+                for o in range(8):
+                    allowed += flux[k, o]
+                if inflow[k] > allowed:
+                    scale = allowed / inflow[k]
+                    for o in range(8):
+                        j = nb[k, o]
+                        if j != k and mark[j] == epoch:
+                            flux[j, opp[o]] *= scale
+            # C: apply (every flux from the same heights: the order of the additions does not
+            # matter); a cell that gave or received wakes itself and its neighbours.
+            for p in range(count):
+                i = lst[p]
+                out = 0.0
+                for o in range(8):
+                    f = flux[i, o]
                     if f > 0.0:
-                        inflow[k] += f
-                        if hup[i] > hup[k]:
-                            hup[k] = hup[i]
-                    indeg[k] -= 1
-                    if indeg[k] == 0:
-                        order[tail] = k
-                        tail += 1
-        # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows
-        # (a cell's donors come before it in the order, so its inflow is still as pushed).
-        for q in range(tail - 1, -1, -1):
-            k = order[q]
-            if cap_in[k] == 0.0:
-                continue
-            allowed = cap_in[k]
-            for o in range(8):
-                allowed += flux[k, o]
-            if inflow[k] > allowed:
-                scale = allowed / inflow[k]
-                for o in range(8):
-                    j = nb[k, o]
-                    if j != k and mark[j] == epoch:
-                        flux[j, opp[o]] *= scale
-        # C: apply (every flux from the same heights: the order of the additions does not
-        # matter); a cell that gave or received wakes itself and its neighbours.
-        for p in range(count):
-            i = lst[p]
-            out = 0.0
-            for o in range(8):
-                f = flux[i, o]
-                if f > 0.0:
-                    out += f
-                    k = nb[i, o]
-                    h[k] += f
-                    changed[k] = 1
-            if out > 0.0:
-                h[i] -= out
-                changed[i] = 1
-                moved += out
-        for p in range(count):
-            i = lst[p]
-            if changed[i]:
-                if h[i] < 0.0:
-                    h[i] = 0.0
-                snap[i] = h[i]
-        if recording:
+                        out += f
+                        k = nb[i, o]
+                        h[k] += f
+                        changed[k] = 1
+                if out > 0.0:
+                    h[i] -= out
+                    changed[i] = 1
+                    moved += out
             for p in range(count):
                 i = lst[p]
-                for o in range(8):
-                    record[i, o] += flux[i, o]
+                if changed[i]:
+                    if h[i] < 0.0:
+                        h[i] = 0.0
+                    snap[i] = h[i]
+            if recording:
+                for p in range(count):
+                    i = lst[p]
+                    for o in range(8):
+                        record[i, o] += flux[i, o]
+        # the next substep's cells: one that gave or received wakes with its neighbours, a
+        # blocked or waiting one by itself (when nothing could flow, only those)
         n2 = 0
         for p in range(count):
             i = lst[p]
-            if changed[i]:
+            if changed[i] or keep[i]:
                 n2 = add(i, epoch + 1, 1 - cur, n2)
+            if changed[i]:
                 for o in range(8):
                     j = nb[i, o]
                     if j != i:
                         n2 = add(j, epoch + 1, 1 - cur, n2)
-            elif keep[i]:
-                n2 = add(i, epoch + 1, 1 - cur, n2)
         cur = 1 - cur
         count = n2
         epoch += 1
+        if hmax == 0.0:
+            break
         nsub += 1
         if last:
             t = dt
