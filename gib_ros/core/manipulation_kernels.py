@@ -47,22 +47,16 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
         return k
 
     n = h.size
-    visit = np.empty(n, dtype=np.int64)
-    count = 0
-    for i in range(n):
-        if h[i] > 0.0:
-            visit[count] = i
-            count += 1
-    visit = visit[:count]
     on = np.zeros(n, dtype=np.bool_)
     lst = np.empty(n, dtype=np.int64)
     before = np.empty(n)
     count = 0
-    for i in visit:
-        on[i] = True
-        lst[count] = i
-        before[i] = h[i]
-        count += 1
+    for i in range(n):                   # the cells holding material, in cell order
+        if h[i] > 0.0:
+            on[i] = True
+            lst[count] = i
+            before[i] = h[i]
+            count += 1
     q = np.empty((n_axes, n))
 
     def open_face(i, a):                 # passes on along axis a: a drop, not onto a thicker one
