@@ -32,12 +32,12 @@ How it is built: each marker is first a dict of its field values (``_surface``, 
 :func:`height_colors`' (N, 4)), which :func:`gib_ros.ros.cdr.serialize` writes as the
 message's CDR bytes, the arrays as numpy blocks: no Python object per vertex.
 :func:`marker_array_cdr` is those bytes, what the node publishes on gib/markers
-(``Publisher.publish`` takes serialized bytes as they are): 1.2-1.9 ms for a 2,900-point
-surface on this shared 2-core host. The message objects (:func:`marker_array`,
+(``Publisher.publish`` takes serialized bytes as they are; its cost is in the README's
+"See it in RViz2 / Foxglove"). The message objects (:func:`marker_array`,
 :func:`surface_marker`...) are the same bytes read back with ``deserialize_message``, so
 there is one implementation and they are exactly what a subscriber gets; reading back costs
-7-10 us a point (20-30 ms for that surface), so they are for tests and for drawing a
-recorded field, not for the node. The writer converts every number to its field's type (an
+far more than writing, so they are for tests and for drawing a recorded field, not for the
+node. The writer converts every number to its field's type (an
 int input is an exact float64; these rosidl wheels had serialized an int set on a float64
 field as a denormal).
 """
@@ -116,7 +116,11 @@ def surface_triangles(heights, mask=None):
     ``heights`` (rows, cols) m, NaN = outside; ``mask`` (rows, cols) bool of inside cells
     (None: the finite cells). See the module docstring for which triangles are drawn.
     """
-    h, inside, full = _cells(heights, mask)
+    return _triangles(*_cells(heights, mask))
+
+
+def _triangles(h, inside, full):
+    """:func:`surface_triangles` of what :func:`_cells` gives."""
     vertex = full | (inside & _dilate8(full))
     rows, cols = h.shape
     found = []
@@ -145,8 +149,8 @@ def surface_mesh(heights, origin, resolution, mask=None):
     """Vertex positions of the surface: float array (3 T, 3) of x, y, z in m, three per
     triangle (TRIANGLE_LIST order). x = origin_x + col * resolution, y = origin_y + row *
     resolution, z = the cell's height (0 for the rim)."""
-    h, _, _ = _cells(heights, mask)
-    tri = surface_triangles(heights, mask).reshape(-1, 2)
+    h, inside, full = _cells(heights, mask)
+    tri = _triangles(h, inside, full).reshape(-1, 2)
     r, c = tri[:, 0], tri[:, 1]
     return np.column_stack([float(origin[0]) + c * float(resolution),
                             float(origin[1]) + r * float(resolution), h[r, c]])

@@ -21,8 +21,7 @@ absolute ``/diagnostics``):
   the surface, the rim and the tool (:mod:`gib_ros.ros.markers`) when the field changed, at
   most ``marker_rate_hz`` times a second, stamped like the field they show. Published as
   CDR bytes written from numpy arrays (:func:`markers.marker_array_cdr`), not message
-  objects: 1.3 to 1.7 ms on the executor where the objects and their serialization took
-  10 to 14 ms.
+  objects (no Python object per vertex on the executor).
 * pub ``gib/grid_info`` std_msgs/String JSON (reliable, transient_local, keep_last 1).
 * pub ``gib/collapse_events`` std_msgs/String JSON, one per event (reliable, keep_last 200):
   kinds collapse, spill and push (a frame in which the tool moved material: volume, spilled,
