@@ -99,7 +99,7 @@ import numpy as np
 
 from .compiled import njit
 from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS
-from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, bottom_elevation,
+from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom,
                       unit_gravity)
 
 #: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated so that a column of
@@ -604,9 +604,7 @@ class Avalanche:
         st = self._st(state)
         g = unit_gravity(gravity)
         tan_t = self.tan_repose if tan_repose is None else _positive("tan_repose", tan_repose)
-        cells = self.container.cells
-        b = bottom_elevation(g, cells.x, cells.y, self.container.centre, vectors=True,
-                             unit=True)
+        b = cell_bottom(g, self.container.cells)
         self._apply_gravity(st, g, unit_gravity(-g), b, b is None, tan_t)
         self.wake_all(st)
 

@@ -248,10 +248,10 @@ class CellVectors:
     of them stacked, axis offsets first (AXIS_OFFSETS + DIAGONAL_OFFSETS); ``distance``
     (8): their distances in cells; ``rim`` (indices): cells next to a wall; ``xc``, ``yc``
     (n, m): the centres relative to ``centre`` (the container's centre, m), what the tilted
-    bottom is computed from every frame (:func:`gib_ros.core.gravity.orient`).
+    bottom is computed from (:func:`gib_ros.core.gravity.cell_bottom`).
     """
 
-    def __init__(self, mask, rim, x, y, centre=(0.0, 0.0)):
+    def __init__(self, mask, rim, x, y, centre):
         self.rows, self.cols = np.nonzero(mask)
         self.n = int(self.rows.size)
         index = np.full(mask.shape, -1, dtype=np.intp)

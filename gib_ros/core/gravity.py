@@ -87,15 +87,11 @@ class Orientation:
                     or abs(g[2] - self.gravity[2]) > 1e-12)
 
 
-def orient(g, cells, centre) -> Orientation:
+def orient(g, cells) -> Orientation:
     """The orient stage (§II.B): unit gravity ``g`` (container frame) -> the tilted bottom
-    b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`, ``centre``: the
-    container's centre, m)."""
+    b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`)."""
     up = -g
-    if (float(centre[0]), float(centre[1])) == cells.centre:     # the cells' own centring
-        b = _tilted_plane(g, cells.xc, cells.yc)
-    else:
-        b = bottom_elevation(g, cells.x, cells.y, centre, vectors=True, unit=True)
+    b = cell_bottom(g, cells)
     tipped = b is None
     b_slope = 0.0
     if b is not None:
@@ -133,6 +129,13 @@ def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = Fa
     if not vectors:
         x, y = x[None, :], y[:, None]
     return _tilted_plane(g if unit else unit_gravity(g), x - centre[0], y - centre[1])
+
+
+def cell_bottom(g, cells):
+    """b (m) of the container's cells (:class:`gib_ros.core.container.CellVectors`, whose
+    coordinates relative to the container centre it reads) for unit gravity ``g``; None if
+    tipped over: :func:`bottom_elevation` without a subtraction a frame."""
+    return _tilted_plane(g, cells.xc, cells.yc)
 
 
 _COS_TIPPED_OVER = math.cos(math.radians(TIPPED_OVER_DEG))

@@ -57,7 +57,7 @@ class SimState:
         grid = scene.initial if heights is None else heights
         h = cells.gather(np.asarray(grid, dtype=float))
         return cls(h=h,
-                   orientation=orient(unit_gravity(LEVEL_GRAVITY), cells, scene.container.centre),
+                   orientation=orient(unit_gravity(LEVEL_GRAVITY), cells),
                    collapse=scene.collapse.new_state(),
                    initial_volume=float(h.sum()) * scene.container.cell_area,
                    avalanche=None if scene.avalanche is None else scene.avalanche.new_state(),
@@ -94,7 +94,7 @@ def carry_state(state: SimState, old_scene, new_scene) -> SimState:
                  and np.array_equal(a.mask, b.mask))
     keep = same_grid and same_source(old_scene.spec.get("initial"), new_scene.spec.get("initial"))
     fresh = SimState.initial(new_scene, state.heights_grid(a) if keep else None)
-    fresh.orientation = orient(state.orientation.gravity, b.cells, b.centre)
+    fresh.orientation = orient(state.orientation.gravity, b.cells)
     if state.tool is not None:
         fresh.tool = state.tool.carried(b.cells.n)
     return fresh

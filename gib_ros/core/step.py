@@ -67,7 +67,7 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     g, dt = frame_inputs(gravity, dt, orientation)
     container = scene.container
     if g is not None and state.orientation.differs_from(g):
-        state.orientation = orient(g, container.cells, container.centre)      # 1. orient
+        state.orientation = orient(g, container.cells)      # 1. orient
         state.settled = False
     state.time += dt
     state.frame += 1

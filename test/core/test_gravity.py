@@ -97,8 +97,7 @@ def test_the_tilted_bottom_falls_by_tan_tilt_downhill(tilt):
     from gib_ros.core.gravity import orient, quaternion_from_tilt
     c = Container.build([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]], 0.05, 0.01)
     for roll, pitch in ((0.0, tilt), (tilt, 0.0)):
-        o = orient(gravity_from_quaternion(quaternion_from_tilt(roll, pitch)), c.cells,
-                   c.centre)
+        o = orient(gravity_from_quaternion(quaternion_from_tilt(roll, pitch)), c.cells)
         assert o.b_slope == pytest.approx(math.tan(math.radians(tilt)), rel=1e-9)
         down = -o.up[:2] / np.hypot(o.up[0], o.up[1])
         grad = np.linalg.lstsq(np.c_[c.cells.x, c.cells.y, np.ones(c.cells.n)], o.b,
@@ -114,7 +113,7 @@ def test_a_change_of_gravity_in_any_one_component_is_seen(k):
     from gib_ros.core.gravity import orient
     c = Container.build([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]], 0.05, 0.02)
     g = np.array([0.1, -0.2, -0.97])
-    o = orient(g, c.cells, c.centre)
+    o = orient(g, c.cells)
     for step, differs in ((1e-9, True), (-1e-9, True), (1e-13, False)):
         g2 = g.copy()
         g2[k] += step
@@ -131,9 +130,10 @@ def test_a_bad_orientation_says_what_an_orientation_is(q):
 
 def test_the_tilted_bottom_pivots_about_the_centre_in_either_form():
     """bottom_elevation: b = 0 at the container's centre (off the origin here); the grid
-    form ((ny, nx) from the 1-D axes) is the cells' form laid out on the grid."""
+    form ((ny, nx) from the 1-D axes) is the cells' form laid out on the grid, and
+    cell_bottom (the orient stage's) is the cells' form."""
     from gib_ros.core import Container
-    from gib_ros.core.gravity import bottom_elevation, quaternion_from_tilt
+    from gib_ros.core.gravity import bottom_elevation, cell_bottom, quaternion_from_tilt
     c = Container.build([[0.3, -0.1], [0.5, -0.1], [0.5, 0.0], [0.3, 0.0]], 0.05, 0.01)
     g = gravity_from_quaternion(quaternion_from_tilt(20.0, -10.0))
     cx, cy = c.centre
@@ -145,3 +145,5 @@ def test_the_tilted_bottom_pivots_about_the_centre_in_either_form():
     cells = bottom_elevation(g, c.cells.x, c.cells.y, c.centre, vectors=True)
     assert np.allclose(c.cells.gather(grid), cells, atol=1e-15)
     assert np.ptp(cells) > 0.0
+    # what the orient stage uses: the same plane from the cells' centred coordinates
+    assert np.allclose(cell_bottom(g, c.cells), cells, atol=1e-15)

@@ -83,7 +83,7 @@ def test_judge_over_the_reach_equals_judge_over_every_cell():
     for tilt in (0.0, 20.0, 35.0):
         sim = Simulator({"resolution": 0.006, "initial": {"preset": "spike", "volume": 3e-4}})
         g = gravity_from_quaternion(*quaternion_from_tilt(tilt, 0.4 * tilt))
-        o = orient(g, sim.container.cells, sim.container.centre)
+        o = orient(g, sim.container.cells)
         h = sim.state.h
         phi = h if o.b is None else h + o.b
         model = sim.scene.collapse
@@ -117,7 +117,7 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
     h = _settled(av, h)
     for tilt, woken in ((5.0, False), (20.0, True)):
         g = gravity_from_quaternion(*quaternion_from_tilt(tilt, 0.0))
-        o = orient(g, c.cells, c.centre)
+        o = orient(g, c.cells)
         st_few = av.new_state()
         st_all = av.new_state()
         for st_ in (st_few, st_all):

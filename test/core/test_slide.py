@@ -26,7 +26,7 @@ def scene(dx=DX, **extra):
 
 def tilted(sc, roll, pitch):
     g = gravity_from_quaternion(quaternion_from_tilt(roll, pitch))
-    return orient(g, sc.container.cells, sc.container.centre)
+    return orient(g, sc.container.cells)
 
 
 @pytest.mark.parametrize("roll, pitch", [(0.0, 30.0), (30.0, 0.0), (-20.0, 20.0), (5.0, 10.0)])
