@@ -42,9 +42,10 @@ def ros_context():
 
 @pytest.fixture
 def executor(ros_context):
-    """A SingleThreadedExecutor on the module's context; its nodes are destroyed after."""
-    from rclpy.executors import SingleThreadedExecutor
-    ex = SingleThreadedExecutor(context=ros_context)
+    """The nodes' executor (:func:`gib_ros.ros.rosutil.make_executor`) on the module's
+    context; its nodes are destroyed after."""
+    from gib_ros.ros.rosutil import make_executor
+    ex = make_executor(ros_context)
     yield ex
     for node in list(ex.get_nodes()):
         ex.remove_node(node)

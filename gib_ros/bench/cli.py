@@ -230,9 +230,9 @@ def node_latency(samples: int = 400, vertices: int = 1343, marker_rate_hz=None) 
     os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     import rclpy
     from geometry_msgs.msg import PoseStamped
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Image
 
+    from gib_ros.ros.rosutil import make_executor
     from gib_ros.ros.simulator_node import QOS_FIELD, QOS_POSE, make_simulator_node
 
     dx, n = resolution_for(vertices)
@@ -250,7 +250,7 @@ def node_latency(samples: int = 400, vertices: int = 1343, marker_rate_hz=None) 
         client.create_subscription(Image, "gib/height_field",
                                    lambda m: received.append(time.perf_counter()), QOS_FIELD)
         pub = client.create_publisher(PoseStamped, "container/pose", QOS_POSE)
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context)
         executor.add_node(node)
         executor.add_node(client)
         deadline = time.monotonic() + 10.0

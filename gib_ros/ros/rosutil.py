@@ -1,5 +1,5 @@
-"""rclpy plumbing shared by the nodes: parameter declaration from a Spec table, main(), and
-the exit guard that bounds the DDS teardown."""
+"""rclpy plumbing shared by the nodes: parameter declaration from a Spec table, the executor
+they spin on, main(), and the exit guard that bounds the DDS teardown."""
 import sys
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -185,6 +185,62 @@ def _native_exit_timer(seconds, code):
     return True
 
 
+def make_executor(context=None):
+    """The executor every gib_ros node spins on (``run_node``), and the one its tests and
+    benchmarks spin it on: rclpy's EventsExecutor (``rclpy.experimental``, rclpy 8+), else a
+    SingleThreadedExecutor. ``context``: the rclpy Context (None: the default one).
+
+    Why: the SingleThreadedExecutor builds a wait set of every entity of its nodes in Python
+    on each ``spin_once``; a simulator node has some 20 (its topics, its services, the six
+    parameter services, three timers). The EventsExecutor dispatches from C++ as each event
+    arrives. Measured with ``gib_bench --node`` on the 1,340-cell skillet (pose in, height
+    field out, both nodes in one process): the README's Benchmarks section gives the figures.
+
+    The recorder (:mod:`gib_ros.ros.record`, also inside ``gib_demo --record``) stays on the
+    SingleThreadedExecutor: its subscriptions take the message info with the serialized
+    message, and there this EventsExecutor's ``spin_once`` raises ``SystemError: null
+    argument to internal routine`` (rclpy 9.1.2).
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:            # an rclpy before the EventsExecutor
+        return SingleThreadedExecutor(context=context)
+    # it calls faulthandler.enable(), which needs a stderr with a file descriptor: under a
+    # captured stderr (pytest) hand it the process's own for that moment
+    stderr = sys.stderr
+    if not _has_fileno(stderr):
+        if not _has_fileno(sys.__stderr__):
+            return SingleThreadedExecutor(context=context)
+        sys.stderr = sys.__stderr__
+    try:
+        return EventsExecutor(context=context)
+    finally:
+        sys.stderr = stderr
+
+
+def _has_fileno(stream):
+    try:
+        stream.fileno()
+    except (AttributeError, ValueError, OSError):   # io.UnsupportedOperation is an OSError
+        return False
+    return True
+
+
+#: Longest one ``spin_once`` of :func:`spin` waits for work (s); a shutdown wakes it sooner.
+SPIN_ONCE_TIMEOUT_S = 0.1
+
+
+def spin(executor, context):
+    """Run ``executor``'s callbacks until ``context`` shuts down (then rclpy raises
+    ExternalShutdownException, as ``rclpy.spin`` does). One ``spin_once`` at a time: the
+    EventsExecutor's own ``spin()`` of the PyPI rclpy 9.1.2 neither returns on shutdown nor
+    sleeps (a simulator node at 60 Hz kept a core at 100 % and ignored SIGTERM), while its
+    ``spin_once`` does both."""
+    while context.ok():
+        executor.spin_once(timeout_sec=SPIN_ONCE_TIMEOUT_S)
+
+
 def run_node(factory, prog, args=None):
     """rclpy.init, build the node with ``factory()``, spin until Ctrl-C or shutdown.
 
@@ -236,7 +292,12 @@ def run_node(factory, prog, args=None):
             code = 2
         else:
             if not stopping():
-                rclpy.spin(node)
+                executor = make_executor(context)
+                executor.add_node(node)
+                try:
+                    spin(executor, context)
+                finally:
+                    executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
