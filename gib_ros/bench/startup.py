@@ -1,22 +1,22 @@
 """Start-up time (issue 9): a fresh Python process from ``import gib_ros.core`` to its first
-frame done, with numba's kernel cache empty and filled.
+frame done, as a node starts, with numba's kernel cache empty and filled.
 
 Run: ``gib_bench --start [--json]`` (the ``start`` object), or
 ``python -m gib_ros.bench.startup``.
 
 Each run is a child process (``sys.executable``) that times, with ``time.perf_counter``, from
 just before ``import gib_ros.core`` to the end of the first :meth:`Simulator.step` of the
-default scene (the 317-vertex skillet with its heap, level, 1/60 s), then calls
-:func:`gib_ros.core.warm_up` (what a node also does before its first pose) and times that
-separately. Both runs point ``NUMBA_CACHE_DIR`` at one new empty temporary folder, which
-:mod:`gib_ros.core.compiled` honours (numba then neither reads nor writes the package's
-``__pycache__``): the first run finds it empty and compiles every kernel it calls (and fills
+default scene (the 317-vertex skillet with its heap, level, 1/60 s), doing first what a node
+does before its first pose: :func:`gib_ros.core.warm_up`, which readies every kernel of every
+model and path (with an empty cache on two processes when two CPUs are there: see
+:mod:`gib_ros.core.warmup`). Both runs point ``NUMBA_CACHE_DIR`` at one new empty temporary
+folder, which :mod:`gib_ros.core.compiled` honours (numba then neither reads nor writes the
+package's ``__pycache__``): the first run finds it empty and compiles every kernel (and fills
 the folder), the second loads them from it.
 
 Figures: ``cold_s`` / ``warm_s``: import to first frame, cache empty / filled;
-``warm_up_cold_s`` / ``warm_up_warm_s``: the warm-up after that first frame (the kernels of
-the paths the first frame did not take: the slide, the pour, the other models). Wall times
-on a shared machine: cold_s >= warm_s is expected, not guaranteed.
+``warm_up_cold_s`` / ``warm_up_warm_s``: the warm-up's share of them. Wall times on a shared
+machine: cold_s >= warm_s is expected, not guaranteed.
 """
 from __future__ import annotations
 
@@ -32,10 +32,10 @@ CHILD = """
 import json, time
 t0 = time.perf_counter()
 import gib_ros.core as core
+warm = core.warm_up()
 sim = core.Simulator()
 sim.step()
 t1 = time.perf_counter()
-warm = core.warm_up()
 print(json.dumps({"first_step_s": t1 - t0, "warm_up_s": warm}))
 """
 TIMEOUT_S = 600.0
@@ -62,7 +62,7 @@ def start_times(log=None) -> dict:
            "warm_up_cold_s": cold["warm_up_s"], "warm_up_warm_s": warm["warm_up_s"]}
     if log:
         log(f"start: import to first frame {out['cold_s']:.2f} s with an empty kernel cache, "
-            f"{out['warm_s']:.2f} s with it filled; the warm-up after it "
+            f"{out['warm_s']:.2f} s with it filled; the warm-up in them "
             f"{out['warm_up_cold_s']:.2f} s / {out['warm_up_warm_s']:.2f} s")
     return out
 

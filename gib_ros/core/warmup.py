@@ -22,9 +22,24 @@ exercises paths:
 The scene is a 12 x 12 square pan (5 mm cells) with 1 cm walls; the whole warm-up steps it
 a few hundred frames (tens of milliseconds once the kernels are in memory). A process does it
 once: later calls return at once (``force=True`` runs it again).
+
+Two cores when the cache is empty. numba compiles one kernel at a time in a process (a
+global compiler lock), so a cold warm-up would keep one core busy for ten seconds or more
+while the other idles. When some kernel of the core has nothing in numba's cache and the
+process may use more than one CPU, :func:`warm_up` first starts a helper process
+(``python -m gib_ros.core.warmup --helper``, same interpreter, same ``NUMBA_CACHE_DIR``) that
+steps :data:`HELPER_VARIANT` (the avalanche stage, the slide, the pour and the tool, under the
+§II.C model, which has no kernels of its own), while this process steps the default model's
+level collapse on its own (the §III TS search, the largest kernels). Once the helper is done
+(or after :data:`HELPER_TIMEOUT_S`; its failure only costs time), the full warm-up above runs
+here and finds the helper's kernels in the cache. Nothing depends on the helper: whatever it
+did not leave in the cache, this process compiles. With the cache filled no helper is
+started.
 """
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 import time
 
@@ -45,6 +60,11 @@ LEVEL_FRAMES = 8
 TILT_FRAMES = 40
 #: How far past the friction angle the held tilt goes (deg).
 TILT_PAST_FRICTION_DEG = 12.0
+
+#: The scene variant the helper process steps (module docstring): model and avalanche.
+HELPER_VARIANT = {"collapse_model": "local", "avalanche": True}
+#: Longest this process waits for the helper (s); then it is stopped.
+HELPER_TIMEOUT_S = 300.0
 
 _done = None            # seconds of the warm-up this process ran, once it has
 
@@ -94,18 +114,82 @@ def exercise(sim: Simulator) -> None:
     sim.step(gravity=_tilt(TIPPED_OVER_DEG + 1.0))       # tipped over: all pours out
 
 
-def warm_up(force: bool = False) -> float:
+def warm_up(force: bool = False, parallel: bool | None = None) -> float:
     """Compile (or load from numba's cache) every kernel a frame uses by stepping the tiny
     scenes of :func:`scene_variants` through :func:`exercise`; returns the wall time it took
-    (s). Once per process: a later call returns 0.0 at once unless ``force``."""
+    (s). Once per process: a later call returns 0.0 at once unless ``force``. ``parallel``:
+    start the helper process of the module docstring (None: when some kernel is not cached
+    and more than one CPU is there, :func:`helper_pays`)."""
     global _done
     if _done is not None and not force:
         return 0.0
     t0 = time.perf_counter()
-    for spec in scene_variants():
+    variants = scene_variants()
+    helper = _start_helper() if (helper_pays() if parallel is None else parallel) else None
+    if helper is not None:
+        try:
+            level = Simulator({**variants[0], "avalanche": False})   # the TS search alone
+            for _ in range(LEVEL_FRAMES):
+                level.step(gravity=(0.0, 0.0, -1.0))
+        finally:
+            _join(helper)
+    for spec in variants:
         exercise(Simulator(spec))
     _done = time.perf_counter() - t0
     return _done
+
+
+def _core_kernels() -> list:
+    """The numba dispatchers defined at module level in the core's modules."""
+    from numba.core.dispatcher import Dispatcher
+    from . import avalanche, manipulation_kernels, tool, ts_search
+    return [obj for mod in (avalanche, manipulation_kernels, tool, ts_search)
+            for obj in vars(mod).values()
+            if isinstance(obj, Dispatcher) and obj.py_func.__module__ == mod.__name__]
+
+
+def helper_pays() -> bool:
+    """True when a helper process would shorten :func:`warm_up`: this process may run on
+    more than one CPU and some kernel of the core has no entry in numba's cache for its
+    current source (read from numba's cache index; any doubt counts as cached)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    if cpus < 2:
+        return False
+    try:
+        return any(not k._cache._cache_file._load_index() for k in _core_kernels())
+    except Exception:  # noqa: BLE001 - numba's cache internals moved: do not guess
+        return False
+
+
+def _start_helper():
+    """The helper process (module docstring), or None if it cannot start."""
+    package_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    path = os.environ.get("PYTHONPATH")
+    env = dict(os.environ, PYTHONPATH=package_root + (os.pathsep + path if path else ""))
+    try:
+        return subprocess.Popen([sys.executable, "-m", __name__, "--helper"], env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
+
+
+def _join(helper) -> None:
+    """Wait for the helper at most HELPER_TIMEOUT_S, then stop it."""
+    try:
+        helper.wait(timeout=HELPER_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        helper.kill()
+        helper.wait()
+
+
+def _helper_main() -> int:
+    """What the helper process runs: :func:`exercise` on :data:`HELPER_VARIANT`."""
+    exercise(Simulator({**scene_variants()[0], **HELPER_VARIANT}))
+    return 0
 
 
 def kernel_signatures(prefix: str = "gib_ros.") -> dict:
@@ -123,4 +207,11 @@ def kernel_signatures(prefix: str = "gib_ros.") -> dict:
     return out
 
 
-__all__ = ["exercise", "kernel_signatures", "scene_variants", "warm_up"]
+__all__ = ["HELPER_VARIANT", "exercise", "helper_pays", "kernel_signatures", "scene_variants",
+           "warm_up"]
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--helper"]:
+        sys.exit("usage: python -m gib_ros.core.warmup --helper (started by warm_up)")
+    sys.exit(_helper_main())

@@ -1,5 +1,6 @@
 """The warm-up (gib_ros.core.warmup): it runs, covers the registry, and after it the frames of a
-fresh simulator compile nothing (checked in a fresh process, so nothing else warmed it)."""
+fresh simulator compile nothing (checked in a fresh process, so nothing else warmed it); on an
+empty cache a helper process compiles part of the kernels beside it."""
 import json
 import subprocess
 import sys
@@ -53,6 +54,42 @@ def test_after_warm_up_the_frames_of_a_fresh_simulator_compile_nothing():
     # each kernel is compiled for one signature: a second one (a read-only array where a
     # writable one came before, an int for a float) doubles the cold start
     assert max(r["after"].values()) == 1, {k: v for k, v in r["after"].items() if v > 1}
+
+
+# A fresh process on an empty kernel cache: the warm-up with its helper process, and which
+# kernels this process itself compiled (numba's compile event fires only for a real compile,
+# not for a load from the cache).
+CHILD_PARALLEL = """
+import json
+from numba.core import event
+from gib_ros.core import warmup
+pays = warmup.helper_pays()
+with event.install_recorder("numba:compile") as rec:
+    warmup.warm_up(parallel=True)
+compiled = sorted({e.data["dispatcher"].py_func.__qualname__ for _, e in rec.buffer
+                   if e.is_start})
+print(json.dumps({"pays": pays, "compiled": compiled, "pays_after": warmup.helper_pays()}))
+"""
+
+
+def _run(child, cache_dir):
+    import os
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True,
+                          timeout=600, env=env)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_an_empty_cache_is_filled_on_two_processes_and_then_loads_with_no_helper(tmp_path):
+    first = _run(CHILD_PARALLEL, tmp_path)
+    assert first["pays"] and not first["pays_after"]      # empty, then every kernel cached
+    # the helper compiled the avalanche and the slide; this process loaded them, and
+    # compiled the TS search itself
+    assert "_frame" not in first["compiled"] and "slide_substeps" not in first["compiled"]
+    assert "find_and_judge" in first["compiled"]
+    again = _run(CHILD_PARALLEL.replace("parallel=True", "parallel=None"), tmp_path)
+    assert not again["pays"] and again["compiled"] == []   # all from the cache, no helper
 
 
 def test_warm_up_runs_once_per_process_unless_forced():
