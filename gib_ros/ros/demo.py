@@ -113,9 +113,19 @@ class _Terminated(Exception):
     """SIGTERM reached the demo: stop the children and exit 128 + 15."""
 
 
+_terminated = []       # the SIGTERM that came, if one did
+
+
 def _on_sigterm(signum, frame):
+    """Only note the signal: raised from here, _Terminated could surface inside rclpy's C++
+    code (taking a message), which turns it into a RuntimeError and a traceback."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)     # once: let the clean-up finish
-    raise _Terminated()
+    _terminated.append(signum)
+
+
+def _raise_if_terminated():
+    if _terminated:
+        raise _Terminated()
 
 
 def _start(stack, name, argv, env, log, stdin=None):
@@ -157,6 +167,7 @@ def main(argv=None):
     os.environ.update(dds_env(int(env['ROS_DOMAIN_ID'])))   # for this process' rclpy too
     ros_args = ['--ros-args', '--params-file', str(params), '-r', '__ns:=' + NAMESPACE]
     print('gib_demo: ROS_DOMAIN_ID=%s, logs and pictures in %s/' % (env['ROS_DOMAIN_ID'], out))
+    _terminated.clear()
     signal.signal(signal.SIGTERM, _on_sigterm)
     rcs = {}
     rc = 1
@@ -177,7 +188,9 @@ def main(argv=None):
             print('gib_demo: gib_simulator pid %d, wiimote_bridge pid %d'
                   % (sim.pid, bridge.pid), flush=True)
             try:
+                _raise_if_terminated()
                 rc = _watch(args, out, text, n_lines, sim, bridge)
+                _raise_if_terminated()
             except KeyboardInterrupt:
                 print('gib_demo: interrupted', file=sys.stderr)
                 rc = 130
@@ -243,13 +256,15 @@ def _watch(args, out, text, n_lines, sim, bridge):
     def spin_for(seconds, until=None):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
+            _raise_if_terminated()
             if until is not None and until():
                 return True
             if sim.poll() is not None or bridge.poll() is not None:
                 return False
             try:
                 executor.spin_once(timeout_sec=0.05)
-            except ExternalShutdownException:     # rclpy's SIGINT handler shut us down
+            except ExternalShutdownException:     # rclpy's signal handler shut us down
+                _raise_if_terminated()
                 raise KeyboardInterrupt from None
         return until is None
 
