@@ -296,6 +296,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                     else:
                         flux[i, o] = 0.0
             film = hi < FILM_FLOOR                 # too thin to share: all to the steepest
+            fall = 0.0                             # the largest drop it falls through
             for o in range(8):
                 e = flux[i, o]
                 if e > 0.0:
@@ -305,6 +306,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                             continue
                     else:
                         flux[i, o] = e / esum
+                    if e + thr[o] > fall:          # the drop phi_i - phi_k of this pair
+                        fall = e + thr[o]
                     k = nb[i, o]
                     if mark[k] != epoch:           # a receiver must be on the list
                         count = add(k, epoch, cur, count)
@@ -315,12 +318,6 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                     indeg[k] += 1
             cap_out[i] = 0.5 * emin
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
-            fall = 0.0                             # the largest drop it falls through
-            for o in range(8):
-                if flux[i, o] > 0.0:
-                    d = phi_i - (h[nb[i, o]] + b[nb[i, o]])
-                    if d > fall:
-                        fall = d
             hup[i] = hi if hi > fall else fall
             if hup[i] > hmax:
                 hmax = hup[i]
@@ -400,25 +397,23 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                     h[i] -= out
                     changed[i] = 1
                     moved += out
-            for p in range(count):
-                i = lst[p]
-                if changed[i]:
-                    if h[i] < 0.0:
-                        h[i] = 0.0
-                    snap[i] = h[i]
             if recording:
                 for p in range(count):
                     i = lst[p]
                     for o in range(8):
                         record[i, o] += flux[i, o]
-        # the next substep's cells: one that gave or received wakes with its neighbours, a
-        # blocked or waiting one by itself (when nothing could flow, only those)
+        # the next substep's cells: one that gave or received (its height clamped at 0 and
+        # remembered) wakes with its neighbours, a blocked or waiting one by itself (when
+        # nothing could flow, only those)
         n2 = 0
         for p in range(count):
             i = lst[p]
             if changed[i] or keep[i]:
                 n2 = add(i, epoch + 1, 1 - cur, n2)
             if changed[i]:
+                if h[i] < 0.0:
+                    h[i] = 0.0
+                snap[i] = h[i]
                 for o in range(8):
                     j = nb[i, o]
                     if j != i:
