@@ -19,8 +19,9 @@
     gib_bench --large         adds frames/s and the awake fraction on a 256 x 256 pan while
                               a heap collapses and slides (gib_ros.bench.large_pan; --quick:
                               0.5 s instead of 3 s)
-    gib_bench --start         adds start-up: a fresh process from import to the first frame
-                              with numba's cache empty and filled (gib_ros.bench.startup)
+    gib_bench --start         adds start-up: a fresh process from import through the
+                              warm-up to the first frame, with numba's cache empty and
+                              filled (gib_ros.bench.startup)
 
 ``gib_bench --json --no-table --settle --large --start --node`` gives the issue 9 figures
 alone. ``settle`` and ``large`` compile (or load) the kernels first (gib_ros.core.warm_up, as
@@ -224,7 +225,9 @@ def node_latency(samples: int = 400, vertices: int = 1343, marker_rate_hz=None) 
     gridded to about ``vertices`` cells, every other parameter at its default; in particular
     gib/markers at the node's default ``marker_rate_hz`` (gib_ros.ros.params), from its own
     timer, so a marker build now and then lands inside a sample: it shows in the p99, as in
-    a real node). The row reports the ``marker_rate_hz`` used."""
+    a real node). Both nodes spin on the executor every gib_ros node spins on
+    (:func:`gib_ros.ros.rosutil.make_executor`). The row reports the ``marker_rate_hz``
+    used."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
