@@ -131,8 +131,11 @@ def warm_up(force: bool = False, parallel: bool | None = None) -> float:
             level = Simulator({**variants[0], "avalanche": False})   # the TS search alone
             for _ in range(LEVEL_FRAMES):
                 level.step(gravity=(0.0, 0.0, -1.0))
-        finally:
             _join(helper)
+        except BaseException:          # Ctrl-C, an error: no helper outlives this
+            helper.kill()
+            helper.wait()
+            raise
     for spec in variants:
         exercise(Simulator(spec))
     _done = time.perf_counter() - t0

@@ -5,6 +5,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from gib_ros.core import COLLAPSE_MODELS, warm_up
 from gib_ros.core.warmup import kernel_signatures, scene_variants
 
@@ -90,6 +92,22 @@ def test_an_empty_cache_is_filled_on_two_processes_and_then_loads_with_no_helper
     assert "find_and_judge" in first["compiled"]
     again = _run(CHILD_PARALLEL.replace("parallel=True", "parallel=None"), tmp_path)
     assert not again["pays"] and again["compiled"] == []   # all from the cache, no helper
+
+
+def test_an_error_during_the_warm_up_stops_the_helper(monkeypatch):
+    from gib_ros.core import warmup
+    started = []
+    start = warmup._start_helper
+    monkeypatch.setattr(warmup, "_start_helper", lambda: started.append(start()) or started[-1])
+
+    def broken(spec):
+        raise RuntimeError("a broken scene")
+    monkeypatch.setattr(warmup, "Simulator", broken)
+    with pytest.raises(RuntimeError, match="a broken scene"):
+        warm_up(force=True, parallel=True)
+    assert started and started[0] is not None
+    # killed and reaped at once (it takes a second just to import numba), not waited for
+    assert started[0].poll() is not None and started[0].returncode < 0
 
 
 def test_warm_up_runs_once_per_process_unless_forced():
