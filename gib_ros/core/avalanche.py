@@ -209,13 +209,13 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 
 @njit
 def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hup, cap_out,
-           cap_in, indeg, inflow, order, keep, changed, snap, record, dt, dx, speed_coeff, g,
-           courant, tol, recording):
+           cap_in, indeg, inflow, order, donors, keep, changed, snap, record, dt, dx,
+           speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: substeps until the time is used or every cell sleeps.
 
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
     ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). Scratch: flux
-    (n, 8), rate, cap_out, cap_in, indeg, order, keep, changed. ``record`` (n, 8) gets the
+    (n, 8), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets the
     fluxes (m) of every substep added when ``recording``. Returns (moved height summed over
     cells (m), substeps run, seconds simulated before all slept or dt).
     """
@@ -253,8 +253,10 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
         lst = lists[cur]
         for p in range(count):
             clear(lst[p])
-        # A: donors. Shares of the outflow into flux[i]; rate and the loss cap.
+        # A: donors (listed in ``donors``, in list order). Shares of the outflow into
+        # flux[i]; rate and the loss cap.
         hmax = 0.0
+        nd = 0
         p = 0
         while p < count:
             i = lst[p]
@@ -317,6 +319,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                         cap_in[k] = 0.5 * e
                     indeg[k] += 1
             cap_out[i] = 0.5 * emin
+            donors[nd] = i
+            nd += 1
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
             hup[i] = hi if hi > fall else fall
             if hup[i] > hmax:
@@ -333,8 +337,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
             # its fluxes, and the height it is fed from, on to its receivers.
             head = 0
             tail = 0
-            for p in range(count):
-                i = lst[p]
+            for q in range(nd):                        # the sources: donors fed by none
+                i = donors[q]
                 if indeg[i] == 0:
                     order[tail] = i
                     tail += 1
@@ -383,8 +387,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                             flux[j, opp[o]] *= scale
             # C: apply (every flux from the same heights: the order of the additions does not
             # matter); a cell that gave or received wakes itself and its neighbours.
-            for p in range(count):
-                i = lst[p]
+            for q in range(nd):
+                i = donors[q]
                 out = 0.0
                 for o in range(8):
                     f = flux[i, o]
@@ -398,8 +402,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                     changed[i] = 1
                     moved += out
             if recording:
-                for p in range(count):
-                    i = lst[p]
+                for q in range(nd):
+                    i = donors[q]
                     for o in range(8):
                         record[i, o] += flux[i, o]
         # the next substep's cells: one that gave or received (its height clamped at 0 and
@@ -572,6 +576,7 @@ class Avalanche:
         self._indeg = np.zeros(n, dtype=np.int64)
         self._inflow = np.zeros(n)
         self._order = np.zeros(n, dtype=np.int64)
+        self._donors = np.zeros(n, dtype=np.int64)
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
@@ -773,7 +778,7 @@ class Avalanche:
         moved, nsub, t = _frame(h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk,
                                 st.mark, st.lists, st.counters, self._flux, self._rate,
                                 self._hup, self._cap_out, self._cap_in, self._indeg,
-                                self._inflow, self._order,
+                                self._inflow, self._order, self._donors,
                                 self._keep, self._changed, st.snap,
                                 self._record, dt, self.dx, self.speed_coefficient,
                                 STANDARD_GRAVITY, self.courant, self.tolerance, record)
