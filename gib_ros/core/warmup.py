@@ -46,7 +46,7 @@ import time
 import numpy as np
 
 from .collapse_models import COLLAPSE_MODELS
-from .gravity import TIPPED_OVER_DEG, gravity_from_quaternion, quaternion_from_tilt
+from .gravity import LEVEL_GRAVITY, TIPPED_OVER_DEG, gravity_from_quaternion, quaternion_from_tilt
 from .simulator import Simulator
 from .step import DEFAULT_DT, MAX_SUBFRAME_S
 
@@ -95,7 +95,7 @@ def _tilt(deg: float) -> np.ndarray:
 
 def exercise(sim: Simulator) -> None:
     """Step ``sim`` through the paths of a frame (module docstring); changes its state."""
-    level = (0.0, 0.0, -1.0)
+    level = LEVEL_GRAVITY
     tilt = min(sim.material.friction_angle_deg + TILT_PAST_FRICTION_DEG, TIPPED_OVER_DEG - 1.0)
     for _ in range(LEVEL_FRAMES):
         sim.step(gravity=level)                          # collapse (in progress), avalanche
@@ -130,7 +130,7 @@ def warm_up(force: bool = False, parallel: bool | None = None) -> float:
         try:
             level = Simulator({**variants[0], "avalanche": False})   # the TS search alone
             for _ in range(LEVEL_FRAMES):
-                level.step(gravity=(0.0, 0.0, -1.0))
+                level.step(gravity=LEVEL_GRAVITY)
             _join(helper)
         except BaseException:          # Ctrl-C, an error: no helper outlives this
             helper.kill()
@@ -140,15 +140,6 @@ def warm_up(force: bool = False, parallel: bool | None = None) -> float:
         exercise(Simulator(spec))
     _done = time.perf_counter() - t0
     return _done
-
-
-def _core_kernels() -> list:
-    """The numba dispatchers defined at module level in the core's modules."""
-    from numba.core.dispatcher import Dispatcher
-    from . import avalanche, manipulation_kernels, tool, ts_search
-    return [obj for mod in (avalanche, manipulation_kernels, tool, ts_search)
-            for obj in vars(mod).values()
-            if isinstance(obj, Dispatcher) and obj.py_func.__module__ == mod.__name__]
 
 
 def helper_pays() -> bool:
@@ -162,7 +153,8 @@ def helper_pays() -> bool:
     if cpus < 2:
         return False
     try:
-        return any(not k._cache._cache_file._load_index() for k in _core_kernels())
+        return any(not k._cache._cache_file._load_index()
+                   for k in _kernels("gib_ros.core.").values())
     except Exception:  # noqa: BLE001 - numba's cache internals moved: do not guess
         return False
 
@@ -199,6 +191,12 @@ def kernel_signatures(prefix: str = "gib_ros.") -> dict:
     """``{"module.function": number of compiled signatures}`` of every numba kernel found at
     module level in the loaded modules under ``prefix`` (a diagnostic: which kernels a
     process has ready, e.g. to check that a frame after :func:`warm_up` compiles nothing)."""
+    return {name: len(k.signatures) for name, k in _kernels(prefix).items()}
+
+
+def _kernels(prefix: str) -> dict:
+    """``{"module.function": dispatcher}`` of the numba kernels defined at module level in
+    the loaded modules under ``prefix`` (importing gib_ros.core loads all of the core's)."""
     from numba.core.dispatcher import Dispatcher
     out = {}
     for mod_name, mod in list(sys.modules.items()):
@@ -206,7 +204,7 @@ def kernel_signatures(prefix: str = "gib_ros.") -> dict:
             continue
         for attr, obj in list(vars(mod).items()):
             if isinstance(obj, Dispatcher) and obj.py_func.__module__ == mod_name:
-                out[f"{mod_name}.{attr}"] = len(obj.signatures)
+                out[f"{mod_name}.{attr}"] = obj
     return out
 
 
