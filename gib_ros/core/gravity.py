@@ -118,17 +118,17 @@ def tilt_angle_deg(g) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, float(u[2])))))
 
 
-def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = False,
-                     unit: bool = False):
-    """b(x, y) (m, container-normal units) of the tilted bottom; None if tipped over.
+def bottom_elevation(g, x: np.ndarray, y: np.ndarray, centre, vectors: bool = False):
+    """b(x, y) (m, container-normal units) of the tilted bottom for gravity ``g`` (any
+    length); None if tipped over. The frame's own is :func:`cell_bottom`.
 
     With ``vectors`` False, ``x`` (columns) and ``y`` (rows) are the 1-D grid coordinates and
     the result is (ny, nx); with ``vectors`` True they are the cells' own coordinates (m)
-    and the result has their shape. ``unit``: g is already a unit vector.
+    and the result has their shape.
     """
     if not vectors:
         x, y = x[None, :], y[:, None]
-    return _tilted_plane(g if unit else unit_gravity(g), x - centre[0], y - centre[1])
+    return _tilted_plane(unit_gravity(g), x - centre[0], y - centre[1])
 
 
 def cell_bottom(g, cells):
