@@ -16,7 +16,7 @@ Units: heights h (m) on the container's inside cells (a cell vector, see
 :class:`gib_ros.core.container.CellVectors`), cell size dx (m), cell area dx^2, time (s).
 
 The criterion (:func:`repose_thresholds`). Gravity acts on the potential phi = h + b, b the
-tilted bottom (:func:`gib_ros.core.gravity.bottom_elevation`), a plane: across a neighbour
+tilted bottom (:func:`gib_ros.core.gravity.cell_bottom`), a plane: across a neighbour
 offset o (distance d = |o| dx) the bottom drops by the same db_o for every pair. For the
 surface points P_i, P_j = (x, y, h) of a pair, u . P = u_z phi (+ a constant), u = -g/|g|
 "up" in the container frame, so the face between them makes the angle
@@ -345,12 +345,9 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
             while head < tail:
                 i = order[head]
                 head += 1
-                donor = False                          # its shares are set (its rate may have
-                for o in range(8):                     # underflowed to 0 on a film of 1e-300 m)
-                    if flux[i, o] > 0.0:
-                        donor = True
-                        break
-                if not donor:
+                # a receiver that gives nothing: only a donor has a loss cap (half an excess
+                # > tol; its rate may have underflowed to 0 on a film of 1e-300 m)
+                if cap_out[i] == 0.0:
                     continue
                 advected = speed_coeff * math.sqrt(g * hup[i]) * rate[i] * tau
                 if h[i] - advected <= tol:             # a film thinner than tol leaves whole
