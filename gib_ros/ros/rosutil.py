@@ -235,8 +235,8 @@ def spin(executor, context):
     """Run ``executor``'s callbacks until ``context`` shuts down (then rclpy raises
     ExternalShutdownException, as ``rclpy.spin`` does). One ``spin_once`` at a time: the
     EventsExecutor's own ``spin()`` of the PyPI rclpy 9.1.2 neither returns on shutdown nor
-    sleeps (a simulator node at 60 Hz kept a core at 100 % and ignored SIGTERM), while its
-    ``spin_once`` does both."""
+    sleeps (a simulator node spinning on it kept a core busy and ignored SIGTERM), while its
+    ``spin_once`` does both (test/ros/test_rosutil.py)."""
     while context.ok():
         executor.spin_once(timeout_sec=SPIN_ONCE_TIMEOUT_S)
 
