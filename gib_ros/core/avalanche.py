@@ -208,15 +208,16 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hup, cap_out,
-           cap_in, indeg, inflow, order, donors, keep, changed, snap, record, dt, dx,
+def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_sum, rate, hup,
+           cap_out, cap_in, indeg, inflow, order, donors, keep, changed, snap, record, dt, dx,
            speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: substeps until the time is used or every cell sleeps.
 
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
     ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). Scratch: flux
-    (n, 8), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets the
-    fluxes (m) of every substep added when ``recording``. Returns (moved height summed over
+    (n, 8) (a donor's share weights, then its fluxes), share_sum, rate, cap_out, cap_in,
+    indeg, order, donors, keep, changed. ``record`` (n, 8) gets the fluxes (m) of every
+    substep added when ``recording``. Returns (moved height summed over
     cells (m), substeps run, seconds simulated before all slept or dt).
     """
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
@@ -237,12 +238,6 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
         for o in range(8):
             flux[i, o] = 0.0
 
-    def holds_one(i, o):                 # an earlier offset than o already holds the share 1
-        for q in range(o):
-            if flux[i, q] == 1.0:
-                return True
-        return False
-
     cur = state[0]
     count = state[1]
     epoch = state[2]
@@ -253,8 +248,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
         lst = lists[cur]
         for p in range(count):
             clear(lst[p])
-        # A: donors (listed in ``donors``, in list order). Shares of the outflow into
-        # flux[i]; rate and the loss cap.
+        # A: donors (listed in ``donors``, in list order). The weights of the outflow's
+        # shares into flux[i] (share = weight / share_sum[i]); rate and the loss cap.
         hmax = 0.0
         nd = 0
         p = 0
@@ -283,42 +278,45 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                             emax = e
             if emax == 0.0:
                 continue
+            # the steepest, e >= emax / 2, share it in proportion to e (the weight, so the
+            # share e / esum needs esum only once the outflow is known: in D)
             half = 0.5 * emax
             esum = 0.0
             emin = emax
             dsum = 0.0
-            for o in range(8):
-                e = flux[i, o]
-                if e > 0.0:
-                    if e >= half:
-                        esum += e
-                        dsum += e * dist[o]
-                        if e < emin:
-                            emin = e
-                    else:
-                        flux[i, o] = 0.0
             film = hi < FILM_FLOOR                 # too thin to share: all to the steepest
+            chosen = False                         # (the first of them, weight 1)
             fall = 0.0                             # the largest drop it falls through
             for o in range(8):
                 e = flux[i, o]
-                if e > 0.0:
-                    if film:
-                        flux[i, o] = 1.0 if e == emax and not holds_one(i, o) else 0.0
-                        if flux[i, o] == 0.0:
-                            continue
+                if e <= 0.0:
+                    continue
+                if e < half:
+                    flux[i, o] = 0.0
+                    continue
+                esum += e
+                dsum += e * dist[o]
+                if e < emin:
+                    emin = e
+                if film:
+                    if e == emax and not chosen:
+                        chosen = True
+                        flux[i, o] = 1.0
                     else:
-                        flux[i, o] = e / esum
-                    if e + thr[o] > fall:          # the drop phi_i - phi_k of this pair
-                        fall = e + thr[o]
-                    k = nb[i, o]
-                    if mark[k] != epoch:           # a receiver must be on the list
-                        count = add(k, epoch, cur, count)
-                        clear(k)
-                    # the receiver's side of the pair: its donors and its gain cap
-                    if indeg[k] == 0 or 0.5 * e < cap_in[k]:
-                        cap_in[k] = 0.5 * e
-                    indeg[k] += 1
+                        flux[i, o] = 0.0
+                        continue
+                if e + thr[o] > fall:              # the drop phi_i - phi_k of this pair
+                    fall = e + thr[o]
+                k = nb[i, o]
+                if mark[k] != epoch:               # a receiver must be on the list
+                    count = add(k, epoch, cur, count)
+                    clear(k)
+                # the receiver's side of the pair: its donors and its gain cap
+                if indeg[k] == 0 or 0.5 * e < cap_in[k]:
+                    cap_in[k] = 0.5 * e
+                indeg[k] += 1
             cap_out[i] = 0.5 * emin
+            share_sum[i] = 1.0 if film else esum
             donors[nd] = i
             nd += 1
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
@@ -353,10 +351,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, rate, hu
                 if h[i] - advected <= tol:             # a film thinner than tol leaves whole
                     advected = h[i]
                 out = min(h[i], advected, inflow[i] + cap_out[i])
+                per_weight = out / share_sum[i]
                 for o in range(8):
-                    s = flux[i, o]
-                    if s > 0.0:
-                        f = out * s
+                    w = flux[i, o]
+                    if w > 0.0:
+                        f = w * per_weight
                         flux[i, o] = f
                         k = nb[i, o]
                         if f > 0.0:
@@ -566,6 +565,7 @@ class Avalanche:
         self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int64)
         self._dist = np.asarray(cells.distance, dtype=np.float64)
         self._flux = np.zeros((n, 8))
+        self._share_sum = np.zeros(n)
         self._rate = np.zeros(n)
         self._hup = np.zeros(n)
         self._cap_out = np.zeros(n)
@@ -773,7 +773,8 @@ class Avalanche:
             self.substeps, self.elapsed = 0, 0.0
             return 0.0
         moved, nsub, t = _frame(h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk,
-                                st.mark, st.lists, st.counters, self._flux, self._rate,
+                                st.mark, st.lists, st.counters, self._flux,
+                                self._share_sum, self._rate,
                                 self._hup, self._cap_out, self._cap_in, self._indeg,
                                 self._inflow, self._order, self._donors,
                                 self._keep, self._changed, st.snap,
