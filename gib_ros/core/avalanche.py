@@ -83,8 +83,10 @@ The active region. The kernel visits only awake cells (a list it keeps): a cell 
 received wakes itself and its 8 neighbours for the next substep; a cell that did neither
 sleeps, unless it is blocked or waits on a blocked neighbour (then it stays awake, so the
 pair is seen when the block lifts). Any pair over threshold therefore has both cells awake.
-Work per substep is proportional to the awake cells; a settled field costs nothing. Whoever
-writes heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
+Work per substep is proportional to the awake cells; a settled field costs nothing. (With
+more than an eighth of the cells awake, :data:`DENSE_FRACTION_INV`, a substep visits them in
+cell order, for the memory cache; that changes sums only at round-off.) Whoever writes
+heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
 :meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity`
 wakes all). In a frame, a change of gravity wakes only the cells that hold material and
 have a pair over the new threshold, and their neighbours (:meth:`Avalanche.set_orientation`,
@@ -126,6 +128,11 @@ SETTLE_TOLERANCE = 1e-3
 FILM_FLOOR = 1e-200
 
 _OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
+
+#: When more than 1 / DENSE_FRACTION_INV of the cells are awake, a substep visits them in cell
+#: order (one pass over the stamps rebuilds the list), so that neighbours share cache lines;
+#: below it the list keeps its order and the pass is not paid.
+DENSE_FRACTION_INV = 8
 #: _OPPOSITE[o]: the index of the offset -o.
 _OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=np.int64)
 
@@ -238,6 +245,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
         for o in range(8):
             flux[i, o] = 0.0
 
+    n = h.shape[0]
     cur = state[0]
     count = state[1]
     epoch = state[2]
@@ -246,6 +254,12 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
     nsub = 0
     while count > 0:
         lst = lists[cur]
+        if count * DENSE_FRACTION_INV > n:   # many awake: visit them in cell order
+            q = 0
+            for j in range(n):
+                if mark[j] == epoch:
+                    lst[q] = j
+                    q += 1
         for p in range(count):
             clear(lst[p])
         # A: donors (listed in ``donors``, in list order). The weights of the outflow's
