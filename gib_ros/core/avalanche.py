@@ -303,9 +303,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
             fall = 0.0                             # the largest drop it falls through
             for o in range(8):
                 e = flux[i, o]
-                if e <= 0.0:
-                    continue
-                if e < half:
+                if e < half:                       # (0 where no pair is over threshold)
                     flux[i, o] = 0.0
                     continue
                 esum += e
