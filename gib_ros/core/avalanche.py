@@ -278,18 +278,18 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
                 continue
             phi_i = hi + b[i]
             emax = 0.0
-            for o in range(8):
-                k = nb[i, o]
-                if k == i:
-                    continue
+            waits = False
+            for o in range(8):                     # without branches on the data: a wall
+                k = nb[i, o]                       # (k == i) has e = -T_o < 0 < tol
                 e = phi_i - (h[k] + b[k]) - thr[o]
-                if e > tol:
-                    if blocked[k]:
-                        keep[i] = 1
-                    else:
-                        flux[i, o] = e
-                        if e > emax:
-                            emax = e
+                over = e > tol
+                held = blocked[k]
+                waits = waits | (over & held)
+                e = e if over & (not held) else 0.0
+                flux[i, o] = e
+                emax = max(emax, e)
+            if waits:
+                keep[i] = 1
             if emax == 0.0:
                 continue
             # the steepest, e >= emax / 2, share it in proportion to e (the weight, so the
