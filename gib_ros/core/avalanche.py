@@ -215,15 +215,16 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_sum, rate, hup,
-           cap_out, cap_in, indeg, inflow, order, donors, keep, changed, snap, record, dt, dx,
-           speed_coeff, g, courant, tol, recording):
+def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_sum, shares,
+           n_shares, rate, hup, cap_out, cap_in, indeg, inflow, order, donors, keep, changed,
+           snap, record, dt, dx, speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: substeps until the time is used or every cell sleeps.
 
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
     ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). Scratch: flux
-    (n, 8) (a donor's share weights, then its fluxes), share_sum, rate, cap_out, cap_in,
-    indeg, order, donors, keep, changed. ``record`` (n, 8) gets the fluxes (m) of every
+    (n, 8) (a donor's share weights, then its fluxes), share_sum, shares (n, 8) and n_shares
+    (a donor's offsets that get a share, the first n_shares[i] of row i), rate, cap_out,
+    cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets the fluxes (m) of every
     substep added when ``recording``. Returns (moved height summed over
     cells (m), substeps run, seconds simulated before all slept or dt).
     """
@@ -301,6 +302,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
             film = hi < FILM_FLOOR                 # too thin to share: all to the steepest
             chosen = False                         # (the first of them, weight 1)
             fall = 0.0                             # the largest drop it falls through
+            m = 0
             for o in range(8):
                 e = flux[i, o]
                 if e < half:                       # (0 where no pair is over threshold)
@@ -319,6 +321,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
                         continue
                 if e + thr[o] > fall:              # the drop phi_i - phi_k of this pair
                     fall = e + thr[o]
+                shares[i, m] = o
+                m += 1
                 k = nb[i, o]
                 if mark[k] != epoch:               # a receiver must be on the list
                     count = add(k, epoch, cur, count)
@@ -329,6 +333,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
                 indeg[k] += 1
             cap_out[i] = 0.5 * emin
             share_sum[i] = 1.0 if film else esum
+            n_shares[i] = m
             donors[nd] = i
             nd += 1
             rate[i] = hi * esum / (dx * dsum)      # m/m: times the speed, m/s of height
@@ -364,20 +369,19 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
                     advected = h[i]
                 out = min(h[i], advected, inflow[i] + cap_out[i])
                 per_weight = out / share_sum[i]
-                for o in range(8):
-                    w = flux[i, o]
-                    if w > 0.0:
-                        f = w * per_weight
-                        flux[i, o] = f
-                        k = nb[i, o]
-                        if f > 0.0:
-                            inflow[k] += f
-                            if hup[i] > hup[k]:
-                                hup[k] = hup[i]
-                        indeg[k] -= 1
-                        if indeg[k] == 0:
-                            order[tail] = k
-                            tail += 1
+                for r in range(n_shares[i]):
+                    o = shares[i, r]
+                    f = flux[i, o] * per_weight
+                    flux[i, o] = f
+                    k = nb[i, o]
+                    if f > 0.0:
+                        inflow[k] += f
+                        if hup[i] > hup[k]:
+                            hup[k] = hup[i]
+                    indeg[k] -= 1
+                    if indeg[k] == 0:
+                        order[tail] = k
+                        tail += 1
             # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows
             # (a cell's donors come before it in the order, so its inflow is still as pushed).
             for q in range(tail - 1, -1, -1):
@@ -398,7 +402,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
             for q in range(nd):
                 i = donors[q]
                 out = 0.0
-                for o in range(8):
+                for r in range(n_shares[i]):
+                    o = shares[i, r]
                     f = flux[i, o]
                     if f > 0.0:
                         out += f
@@ -578,6 +583,8 @@ class Avalanche:
         self._dist = np.asarray(cells.distance, dtype=np.float64)
         self._flux = np.zeros((n, 8))
         self._share_sum = np.zeros(n)
+        self._shares = np.zeros((n, 8), dtype=np.int64)
+        self._n_shares = np.zeros(n, dtype=np.int64)
         self._rate = np.zeros(n)
         self._hup = np.zeros(n)
         self._cap_out = np.zeros(n)
@@ -786,7 +793,7 @@ class Avalanche:
             return 0.0
         moved, nsub, t = _frame(h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk,
                                 st.mark, st.lists, st.counters, self._flux,
-                                self._share_sum, self._rate,
+                                self._share_sum, self._shares, self._n_shares, self._rate,
                                 self._hup, self._cap_out, self._cap_in, self._indeg,
                                 self._inflow, self._order, self._donors,
                                 self._keep, self._changed, st.snap,
