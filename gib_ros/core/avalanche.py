@@ -516,7 +516,7 @@ class AvalancheState:
 
     def __init__(self, n: int):
         self.mark = np.zeros(n, dtype=np.int64)
-        self.lists = np.zeros((2, n), dtype=np.int64)
+        self.lists = np.zeros((2, n), dtype=np.int32)           # cell indices
         self.counters = np.array([0, 0, 1], dtype=np.int64)    # list in use, count, epoch
         self.snap = np.zeros(n)
         self.snap_valid = False           # the heights this stage last left, once it ran
@@ -579,20 +579,23 @@ class Avalanche:
         self.courant = courant
         self.tan_repose = _positive("tan_repose", tan_repose)
         n = self.n
-        self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int64)
+        # the kernel's tables and scratch, as small as their values allow (cell indices in
+        # int32, offsets in int8): the downhill sweep visits the cells in flow order, not in
+        # memory order, and on a large pan their bytes decide its speed
+        self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int32)
         self._dist = np.asarray(cells.distance, dtype=np.float64)
         self._flux = np.zeros((n, 8))
         self._share_sum = np.zeros(n)
-        self._shares = np.zeros((n, 8), dtype=np.int64)
-        self._n_shares = np.zeros(n, dtype=np.int64)
+        self._shares = np.zeros((n, 8), dtype=np.int8)
+        self._n_shares = np.zeros(n, dtype=np.int8)
         self._rate = np.zeros(n)
         self._hup = np.zeros(n)
         self._cap_out = np.zeros(n)
         self._cap_in = np.zeros(n)
-        self._indeg = np.zeros(n, dtype=np.int64)
+        self._indeg = np.zeros(n, dtype=np.int32)
         self._inflow = np.zeros(n)
-        self._order = np.zeros(n, dtype=np.int64)
-        self._donors = np.zeros(n, dtype=np.int64)
+        self._order = np.zeros(n, dtype=np.int32)
+        self._donors = np.zeros(n, dtype=np.int32)
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
