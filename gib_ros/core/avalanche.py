@@ -451,9 +451,9 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
     return moved, nsub, t
 
 
-#: What :func:`_wake_cells` wakes: the cells it is given, those whose height changed, or
-#: those with a pair over threshold.
-WAKE_GIVEN, WAKE_CHANGED, WAKE_UNSTABLE = 0, 1, 2
+#: What :func:`_wake_cells` wakes: the cells it is given, those whose height changed,
+#: those with a pair over threshold, or those of either kind (one pass for both).
+WAKE_GIVEN, WAKE_CHANGED, WAKE_UNSTABLE, WAKE_CHANGED_OR_UNSTABLE = 0, 1, 2, 3
 
 
 @njit
@@ -465,7 +465,9 @@ def _wake_cells(mode, where, h, snap, b, nb, thr, tol, mark, lists, state):
       left), and ``snap`` takes the new heights;
     * WAKE_UNSTABLE: every cell that holds material and has a pair over threshold (excess
       phi_i - phi_k - T_o > ``tol``, ``b`` the bottom, ``thr`` the thresholds): after a
-      change of gravity, the cells that can move now.
+      change of gravity, the cells that can move now;
+    * WAKE_CHANGED_OR_UNSTABLE: both (a frame whose gravity changed after heights were
+      written).
 
     One pass; returns how many cells were woken with their neighbours."""
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
@@ -482,22 +484,23 @@ def _wake_cells(mode, where, h, snap, b, nb, thr, tol, mark, lists, state):
     n = where.size if mode == WAKE_GIVEN else h.size
     for p in range(n):
         i = where[p] if mode == WAKE_GIVEN else p
-        if mode == WAKE_CHANGED:
-            if h[i] == snap[i]:
+        changed = False
+        if mode == WAKE_CHANGED or mode == WAKE_CHANGED_OR_UNSTABLE:
+            changed = h[i] != snap[i]
+            if changed:
+                snap[i] = h[i]
+            elif mode == WAKE_CHANGED:
                 continue
-            snap[i] = h[i]
-        elif mode == WAKE_UNSTABLE:
+        if not changed and (mode == WAKE_UNSTABLE or mode == WAKE_CHANGED_OR_UNSTABLE):
             hi = h[i]
             if hi <= 0.0:
                 continue
             phi_i = hi + b[i]
-            unstable = False
-            for o in range(8):
+            emax = -math.inf                 # the largest excess, without branches on the
+            for o in range(8):               # data (a wall, k == i: -T_o < 0 <= tol)
                 k = nb[i, o]
-                if k != i and phi_i - (h[k] + b[k]) - thr[o] > tol:
-                    unstable = True
-                    break
-            if not unstable:
+                emax = max(emax, phi_i - (h[k] + b[k]) - thr[o])
+            if not emax > tol:
                 continue
         woken += 1
         count = add(i, epoch, cur, count)
@@ -640,6 +643,21 @@ class Avalanche:
             self.wake_all(st)
         else:
             self._wake_unstable(h, st)
+
+    def _reorient(self, orientation, h, st):
+        """The frame's :meth:`set_orientation` and :meth:`wake_changed` in one: new gravity,
+        then the cells it sets moving and those whose height changed since this stage last
+        ran are woken, in one pass (a fresh state starts, :meth:`start`)."""
+        self._apply_gravity(st, orientation.gravity, orientation.up, orientation.b,
+                            orientation.tipped, self.tan_repose)
+        if not st.snap_valid:
+            self.start(h, st)
+        elif st.tipped:
+            self.wake_all(st)
+            self._wake_changed(h, st)
+        else:
+            _wake_cells(WAKE_CHANGED_OR_UNSTABLE, self._no_indices, h, st.snap, st.b, self._nb,
+                        st.thr, self.tolerance, st.mark, st.lists, st.counters)
 
     def _apply_gravity(self, st, gravity, up, b, tipped, tan_t):
         """Store a unit ``gravity`` in ``st``: the bottom ``b`` (None: level, or no bottom
@@ -821,10 +839,10 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
     kernel, st = scene.avalanche, state.avalanche
     if kernel is None:
         return 0.0
-    if st.source is not state.orientation:           # gravity changed: new thresholds
-        kernel.set_orientation(state.orientation, state.h, st)
-        st.source = state.orientation
-    if not st.snap_valid:                             # a fresh state: wake what can move
+    if st.source is not state.orientation:           # gravity changed: new thresholds; wake
+        kernel._reorient(state.orientation, state.h, st)   # what it sets moving and what
+        st.source = state.orientation                 # slide, collapse, pour wrote
+    elif not st.snap_valid:                           # a fresh state: wake what can move
         kernel.start(state.h, st)
     else:
         kernel._wake_changed(state.h, st)             # what slide, collapse, pour wrote
