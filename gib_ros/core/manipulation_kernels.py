@@ -49,19 +49,18 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
     n = h.size
     on = np.zeros(n, dtype=np.bool_)
     lst = np.empty(n, dtype=np.int64)
+    nbr = np.empty((n_axes, n), dtype=np.int64)   # nbr[a, p]: the neighbour of lst[p]
     before = np.empty(n)
     count = 0
     for i in range(n):                   # the cells holding material, in cell order
         if h[i] > 0.0:
             on[i] = True
             lst[count] = i
+            for a in range(n_axes):
+                nbr[a, count] = neighbour(a, i)
             before[i] = h[i]
             count += 1
     q = np.empty((n_axes, n))
-
-    def open_face(i, a):                 # passes on along axis a: a drop, not onto a thicker one
-        k = neighbour(a, i)
-        return (k != i and (h[i] + b[i]) - (h[k] + b[k]) > threshold[a] and h[i] >= h[k])
 
     moved = 0.0
     for _ in range(n_sub):
@@ -69,15 +68,20 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
         for a in range(n_axes):
             for p in range(givers):
                 i = lst[p]
-                k = neighbour(a, i)
+                k = nbr[a, p]
                 v = 0.0
                 if k != i:
                     hi = h[i]
-                    if open_face(i, a):
+                    hk = h[k]
+                    phi_k = hk + b[k]
+                    drop = (hi + b[i]) - phi_k
+                    if drop > threshold[a] and hi >= hk:     # an open face: it passes on
                         v = weight[a] * hi if hi < film_height else hi * courant[a]
-                        if not open_face(k, a):      # the column in front is jammed
-                            v = min(v, 0.5 * (hi - h[k]))
-                    drop = (hi + b[i]) - (h[k] + b[k])
+                        j = neighbour(a, k)                  # the column in front
+                        front_open = (j != k and phi_k - (h[j] + b[j]) > threshold[a]
+                                      and hk >= h[j])
+                        if not front_open:           # jammed: no more than levels the two
+                            v = min(v, 0.5 * (hi - hk))
                     if drop > steepest[a]:           # steeper than repose: runs down over it
                         v = max(v, min(weight[a] * hi, 0.5 * (drop - steepest[a])))
                 q[a, p] = v if v >= negligible else 0.0
@@ -87,10 +91,12 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
                 h[lst[p]] -= q[a, p]
                 sub += q[a, p]
             for p in range(givers):
-                k = neighbour(a, lst[p])
+                k = nbr[a, p]
                 if not on[k]:                # a new cell with material: visited from now on
                     on[k] = True
                     lst[count] = k
+                    for c in range(n_axes):
+                        nbr[c, count] = neighbour(c, k)
                     before[k] = h[k]
                     count += 1
                 h[k] += q[a, p]
