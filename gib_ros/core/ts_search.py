@@ -31,6 +31,16 @@ from .compiled import njit
 
 
 @njit
+def _distance(ax, ay, bx, by):
+    """The distance (m) between two points (m) of the container's plane, sqrt(dx^2 + dy^2):
+    a pan's coordinates are far from overflow and underflow, and math.hypot's care for them
+    took half of the search's time."""
+    dx = ax - bx
+    dy = ay - by
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit
 def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_rim, rim_top,
                          busy):
     """One pass over the cells, looking only at those holding material (h >
@@ -198,7 +208,7 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
             i = stack[top]
             for j in range(m):
                 if (alive[j] and not group[j] and abs(zs[i] - zs[j]) <= tie
-                        and math.hypot(xs[i] - xs[j], ys[i] - ys[j]) * tan_repose <= hs[i]):
+                        and _distance(xs[i], ys[i], xs[j], ys[j]) * tan_repose <= hs[i]):
                     group[j] = True
                     stack[top] = j
                     top += 1
@@ -217,7 +227,7 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
                 continue
             for j in range(m):                      # what the cone of i covers
                 if alive[j] and not group[j]:
-                    slope = math.hypot(xs[i] - xs[j], ys[i] - ys[j]) * tan_repose
+                    slope = _distance(xs[i], ys[i], xs[j], ys[j]) * tan_repose
                     if (zs[j] <= zs[i] - slope + tie
                             or (abs(zs[i] - zs[j]) <= tie and slope <= hs[i])):
                         alive[j] = False
@@ -245,6 +255,17 @@ def _box(ax, ay, reach, x0, y0, dx, ny, nx):
 
 
 @njit
+def _cone_over_bottom(d, az, tan_repose, b_i, rim, wall_height):
+    """The height (m) of the cone of apex potential ``az`` above the bottom ``b_i`` at the
+    distance ``d`` (m) from its apex, cut at ``wall_height`` on a ``rim`` cell; <= 0 where
+    the cone is below the bottom (not in the collapse area)."""
+    v = az - d * tan_repose - b_i
+    if v > 0.0 and rim and v > wall_height:
+        v = wall_height
+    return v
+
+
+@njit
 def cone_and_radius(apex, reach, b, x, y, index, is_rim, wall_height, tan_repose, x0, y0, dx):
     """(cells, cone height above the bottom m, distance to the apex m) of the cells where
     the cone of ``apex`` (x, y, phi, h) stands above the bottom (its collapse area), cut at
@@ -262,12 +283,10 @@ def cone_and_radius(apex, reach, b, x, y, index, is_rim, wall_height, tan_repose
             i = index[r, c]
             if i < 0:
                 continue
-            d = math.hypot(x[i] - ax, y[i] - ay)
-            v = az - d * tan_repose - b[i]
+            d = _distance(x[i], y[i], ax, ay)
+            v = _cone_over_bottom(d, az, tan_repose, b[i], is_rim[i], wall_height)
             if v <= 0.0:
                 continue
-            if is_rim[i] and v > wall_height:
-                v = wall_height
             cells[count] = i
             cone[count] = v
             dist[count] = d
@@ -284,14 +303,22 @@ def judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose, x0,
     k = apexes.shape[0]
     ratio = np.empty(k)
     v_gib = np.empty(k)
-    for a in range(k):
-        cells, cone, _ = cone_and_radius(apexes[a], reach[a], b, x, y, index, is_rim,
-                                         wall_height, tan_repose, x0, y0, dx)
+    ny, nx = index.shape
+    for a in range(k):                   # the cells of cone_and_radius, in its order
+        ax, ay, az = apexes[a, 0], apexes[a, 1], apexes[a, 2]
+        r0, r1, c0, c1 = _box(ax, ay, reach[a], x0, y0, dx, ny, nx)
         vp = 0.0
         vg = 0.0
-        for m in range(cells.size):
-            vp += cone[m]
-            vg += min(h[cells[m]], cone[m])
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                i = index[r, c]
+                if i < 0:
+                    continue
+                cone = _cone_over_bottom(_distance(x[i], y[i], ax, ay), az, tan_repose,
+                                         b[i], is_rim[i], wall_height)
+                if cone > 0.0:
+                    vp += cone
+                    vg += min(h[i], cone)
         v_gib[a] = vg
         ratio[a] = vg / vp if vp > 0.0 else 1.0
     return ratio, v_gib
