@@ -7,7 +7,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
 from gib_ros.core import ts_search
-from gib_ros.core.avalanche import Avalanche, SETTLE_TOLERANCE
+from gib_ros.core.avalanche import (WAKE_CHANGED, WAKE_CHANGED_OR_UNSTABLE, WAKE_UNSTABLE,
+                                    Avalanche, SETTLE_TOLERANCE, _wake_cells)
 from gib_ros.core.container import Container, regular_polygon
 from gib_ros.core.gravity import orient
 
@@ -138,6 +139,47 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
             av.step(h_all, 1.0 / 60.0, state=st_all)
         assert np.abs(h_few - h_all).max() <= SETTLE_TOLERANCE * c.resolution
         assert abs(h_few.sum() - h.sum()) <= 1e-12 * h.sum()
+
+
+@SETTINGS
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 50.0), st.floats(0.0, 1.0))
+def test_the_one_pass_wake_wakes_the_changed_and_the_unstable_cells(seed, tilt, changed_share):
+    """WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes, with their 8
+    neighbours, exactly the cells whose height differs from what the stage left and the cells
+    holding material with a pair over threshold (computed here with numpy), as the two
+    passes it replaces do, and leaves the same remembered heights."""
+    c = _pan(20)
+    n = c.cells.n
+    rng = np.random.default_rng(seed)
+    h = np.ascontiguousarray(rng.uniform(0.0, 0.01, n) * (rng.random(n) < 0.6))
+    snap = np.where(rng.random(n) < changed_share, rng.uniform(0.0, 0.01, n), h)
+    g = gravity_from_quaternion(*quaternion_from_tilt(tilt, 0.3 * tilt))
+    av = Avalanche(c, math.tan(math.radians(40.0)), gravity=g)
+    nb = av._nb
+    ref = av.new_state(g)
+    phi = h + ref.b
+    excess = phi[:, None] - phi[nb] - ref.thr[None, :]
+    unstable = (h > 0.0) & (excess > av.tolerance).any(axis=1)
+    seeds = np.flatnonzero((h != snap) | unstable)
+    expected = set(seeds.tolist()) | set(nb[seeds].ravel().tolist())
+
+    def woken(modes):
+        st_ = av.new_state(g)
+        st_.snap[...] = snap
+        st_.snap_valid = True
+        st_.counters[1] = 0                           # nothing awake, a new epoch
+        st_.counters[2] += 1
+        for mode in modes:
+            _wake_cells(mode, av._no_indices, h, st_.snap, st_.b, nb, st_.thr, av.tolerance,
+                        st_.mark, st_.lists, st_.counters)
+        awake = st_.lists[st_.counters[0], :st_.counters[1]]
+        assert np.unique(awake).size == awake.size    # each cell once
+        return set(awake.tolist()), st_.snap.copy()
+
+    one, snap_one = woken([WAKE_CHANGED_OR_UNSTABLE])
+    two, snap_two = woken([WAKE_UNSTABLE, WAKE_CHANGED])
+    assert one == expected == two
+    assert np.array_equal(snap_one, h) and np.array_equal(snap_two, h)
 
 
 @SETTINGS
