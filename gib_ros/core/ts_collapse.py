@@ -231,11 +231,11 @@ class TSCollapse:
                              f"got {self.surface_shape!r}")
         self.ratio_tolerance = float(options.get("ratio_tolerance", 0.01))
         self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int64)
-        self._axis_nb = self._nb[:, :4]
         self._inv_dist = 1.0 / cells.distance
         self._rim_mask = np.zeros(cells.n, dtype=bool)
         self._rim_mask[cells.rim] = True
         self._no_cells = np.zeros(cells.n, dtype=bool)
+        self._no_keep = np.zeros(cells.n)     # cone_surface's keep when there is none
         self._level = np.zeros(cells.n)       # b of a level pan; read-only like a tilted
         self._level.setflags(write=False)     # one (one compiled signature, not two)
         self._x0, self._y0 = container.origin
@@ -353,25 +353,11 @@ class TSCollapse:
         If the capped area cannot hold its volume the cap is dropped (and the excess later
         spills). None if no apex exists.
         """
-        edge = ~area[self._axis_nb[cells]].all(axis=1)
-        hv = h[cells]
-        total = float(hv.sum())
-        f0 = float(hv[edge].min()) if edge.any() else float(hv.min())
-        floor = np.minimum(hv, f0)
-        if keep is not None:                 # what the stable cones next to it stand on
-            floor = np.maximum(floor, np.minimum(hv, keep[cells]))
-        c = dist * tan_repose
-        if b is not None:
-            c = c + b[cells]
-        cap = np.where(self._rim_mask[cells], self.container.wall_height, np.inf)
-        floor = np.minimum(floor, cap)
-        apex = ts_search.cone_apex(c, floor, cap, total)
-        if math.isnan(apex):                  # the rim cannot hold it: no cap (it spills later)
-            cap = np.full_like(c, np.inf)
-            apex = ts_search.cone_apex(c, floor, cap, total)
-            if math.isnan(apex):
-                return None
-        return np.clip(apex - c, floor, cap) - hv
+        found, delta = ts_search.cone_surface(
+            cells, dist, h, self._level if b is None else b, area, self._nb,
+            self._no_keep if keep is None else keep, keep is not None, self._rim_mask,
+            self.container.wall_height, tan_repose, float(h[cells].sum()))
+        return delta if found else None
 
     @staticmethod
     def lowers_energy(h, b, delta, cells=None) -> bool:

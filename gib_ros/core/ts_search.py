@@ -12,6 +12,7 @@ paper's equations); this module holds the loops it runs every frame, compiled wi
   cells its area can reach;
 * :func:`cone_and_radius`: the cone of one apex (for the collapse area and its surface);
 * :func:`cone_apex`: the apex that gives a clipped cone an exact volume (§III.B);
+* :func:`cone_surface`: the cone TS of one collapse area (§III.B), around cone_apex;
 * :func:`apply_delta`: add a TS to the heights, volume exact and heights >= 0.
 
 Heights in m, coordinates in m, cell vectors as in
@@ -369,6 +370,57 @@ def cone_apex(c, floor, cap, total):
     if slope <= 0.0:
         return np.nan                   # capped out: the area cannot hold it
     return points[-1] + (total - f) / slope
+
+
+@njit
+def cone_surface(cells, dist, h, b, area, nb, keep, has_keep, is_rim, wall_height, tan_repose,
+                 total):
+    """(found, TS m per cell of ``cells``) of
+    :meth:`gib_ros.core.ts_collapse.TSCollapse.cone_surface` (which documents the surface):
+    ``cells`` the collapse area's cells (``area`` its bool cell vector), ``dist`` their
+    distances to the apex (m), ``b`` the bottom (m), ``nb`` (n, 8) the neighbour table (the
+    first 4 offsets are the axes), ``keep`` what the stable cones stand on (m; read only
+    with ``has_keep``), ``total`` the area's volume (m summed over its cells, numpy's sum of
+    h[cells], so that the apex solves for the figure the caller has). found is False when no
+    apex exists. min and max as numpy's minimum, maximum and clip take them."""
+    m = cells.size
+    hv = np.empty(m)
+    floor = np.empty(m)
+    c = np.empty(m)
+    cap = np.empty(m)
+    f0 = np.inf                          # the lowest height on the area's inner edge
+    lowest = np.inf
+    for q in range(m):
+        i = cells[q]
+        hv[q] = h[i]
+        lowest = hv[q] if hv[q] < lowest else lowest
+        if not (area[nb[i, 0]] and area[nb[i, 1]] and area[nb[i, 2]] and area[nb[i, 3]]):
+            f0 = hv[q] if hv[q] < f0 else f0
+    if f0 == np.inf:                     # no edge cell: the area's lowest
+        f0 = lowest
+    for q in range(m):
+        i = cells[q]
+        fl = hv[q] if hv[q] < f0 else f0
+        if has_keep:
+            k = hv[q] if hv[q] < keep[i] else keep[i]
+            fl = fl if fl > k else k
+        c[q] = dist[q] * tan_repose + b[i]
+        cap[q] = wall_height if is_rim[i] else np.inf
+        floor[q] = fl if fl < cap[q] else cap[q]
+    apex = cone_apex(c, floor, cap, total)
+    if math.isnan(apex):                 # the rim cannot hold it: no cap (it spills later)
+        for q in range(m):
+            cap[q] = np.inf
+        apex = cone_apex(c, floor, cap, total)
+        if math.isnan(apex):
+            return False, hv
+    out = np.empty(m)
+    for q in range(m):
+        v = apex - c[q]
+        v = v if v > floor[q] else floor[q]
+        v = v if v < cap[q] else cap[q]
+        out[q] = v - hv[q]
+    return True, out
 
 
 @njit
