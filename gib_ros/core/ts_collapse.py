@@ -432,26 +432,32 @@ class TSCollapse:
             float(b_slope), tan_repose, self._steep_limit(tan_repose), *self._limit_args)
         if apexes.shape[0] == 0:
             return []
-        unstable = (ratios < 1.0 - self.ratio_tolerance) & (v_gibs > 0.0)
-        if not unstable.any():
+        # a frame judges a handful of candidates (MAX_DECISIONS_PER_FRAME): Python numbers
+        limit = 1.0 - self.ratio_tolerance
+        judged = list(zip(ratios.tolist(), v_gibs.tolist()))
+        unstable = [k for k, (ratio, v_gib) in enumerate(judged) if ratio < limit and v_gib > 0.0]
+        if not unstable:
             return []
         areas = {k: self._cone(apexes[k], reach[k], b, tan_repose)
                  for k in range(apexes.shape[0])}
-        # what the stable cones of this frame stand on, kept by every collapse
+        # what the stable cones of this frame stand on, kept by every collapse (a cone's
+        # cells are distinct, so one fancy assignment takes the maximum)
         stable = None
-        for k in np.flatnonzero(~unstable):
+        for k in range(len(judged)):
+            if k in unstable:
+                continue
             if stable is None:
                 stable = np.zeros(self.cells.n)
             cells, cone, _ = areas[k]
-            np.maximum.at(stable, cells, cone)
+            stable[cells] = np.maximum(stable[cells], cone)
         masks = {}
-        for k in np.flatnonzero(unstable):
+        for k in unstable:
             masks[k] = np.zeros(self.cells.n, dtype=bool)
             masks[k][areas[k][0]] = True
         events = []
         surfaces = 0
         frames = self.frames_per_collapse(dt)
-        for level in _levels(apexes[unstable, 2], np.flatnonzero(unstable),
+        for level in _levels([apexes[k, 2] for k in unstable], unstable,
                              ts_search.level_tolerance(phi)):
             if surfaces >= MAX_SURFACES_PER_FRAME:
                 break                    # the budget ends between two levels
@@ -463,8 +469,8 @@ class TSCollapse:
                 if any(masks[j][cells].any() for j in level if j != k):
                     continue             # overlaps an equal one: neither goes first (symmetry)
                 surfaces += 1
-                x, y, z, h_apex = (float(v) for v in apexes[k])
-                ratio, v_gib = float(ratios[k]), float(v_gibs[k])
+                x, y, z, h_apex = apexes[k].tolist()
+                ratio, v_gib = judged[k]
                 if self.surface_shape == "gaussian":
                     delta = self.gaussian_surface((x, y), h_apex, ratio, v_gib)
                     cells = np.arange(self.cells.n)
