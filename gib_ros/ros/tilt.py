@@ -95,6 +95,8 @@ def parse_tilt_line(line):
     if not text:
         return None
     fields = [f for f in _SEP.split(text) if f]
+    if not fields:                        # separators only (';', ', ,')
+        raise ValueError('no numbers in %r' % _short(text))
     if fields[0].lower() == 'tool':
         return _parse_tool(fields[1:], text)
     try:

@@ -5,7 +5,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gib_ros.core import gravity_from_quaternion, quaternion_from_tilt, tilt_from_gravity
@@ -38,7 +38,7 @@ def test_blank_and_comment_lines_are_skipped(text):
     ('tilt left', 'not a number'), ('1', 'expected 2 numbers'), ('1 2 3 4', 'got 4'),
     ('nan 0', 'non-finite'), ('0 inf', 'non-finite'), ('0 0 0', 'zero'),
     ('95 0', '[-90, 90]'), ('1 2x', 'not a number'), (b'0 \xff', 'not a number'),
-    (b'0 ' * 3000, 'longer than')])
+    (b'0 ' * 3000, 'longer than'), (';', 'no numbers'), (' , ; ', 'no numbers')])
 def test_bad_lines_raise_with_a_reason(text, why):
     with pytest.raises(ValueError, match=re.escape(why)):
         tilt.parse_tilt_line(text)
@@ -230,6 +230,7 @@ def reader_chain(limit):
 
 @settings(max_examples=300, deadline=None)
 @given(stdin_bytes(), st.integers(1, 64))
+@example(data=b';\n12.5 -7.25\n', chunk=1)      # separators only: raised IndexError once
 def test_reader_never_dies_and_the_valid_line_after_bad_ones_is_applied(data, chunk):
     applied, on_tilt = reader_chain(60.0)
     bad = []
