@@ -62,6 +62,10 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
             count += 1
     q = np.empty((n_axes, n))
 
+    def open_face(a, i, k):              # i passes on to k along axis a: a drop past the
+        return (k != i and (h[i] + b[i]) - (h[k] + b[k]) > threshold[a]   # friction drop,
+                and h[i] >= h[k])        # not onto a thicker column
+
     moved = 0.0
     for _ in range(n_sub):
         givers = count
@@ -72,16 +76,11 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
                 v = 0.0
                 if k != i:
                     hi = h[i]
-                    hk = h[k]
-                    phi_k = hk + b[k]
-                    drop = (hi + b[i]) - phi_k
-                    if drop > threshold[a] and hi >= hk:     # an open face: it passes on
+                    if open_face(a, i, k):
                         v = weight[a] * hi if hi < film_height else hi * courant[a]
-                        j = neighbour(a, k)                  # the column in front
-                        front_open = (j != k and phi_k - (h[j] + b[j]) > threshold[a]
-                                      and hk >= h[j])
-                        if not front_open:           # jammed: no more than levels the two
-                            v = min(v, 0.5 * (hi - hk))
+                        if not open_face(a, k, neighbour(a, k)):     # the column in front
+                            v = min(v, 0.5 * (hi - h[k]))            # is jammed
+                    drop = (hi + b[i]) - (h[k] + b[k])
                     if drop > steepest[a]:           # steeper than repose: runs down over it
                         v = max(v, min(weight[a] * hi, 0.5 * (drop - steepest[a])))
                 q[a, p] = v if v >= negligible else 0.0
