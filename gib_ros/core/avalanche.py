@@ -128,13 +128,13 @@ SETTLE_TOLERANCE = 1e-3
 FILM_FLOOR = 1e-200
 
 _OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
+#: _OPPOSITE[o]: the index of the offset -o.
+_OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=np.int64)
 
 #: When more than 1 / DENSE_FRACTION_INV of the cells are awake, a substep visits them in cell
 #: order (one pass over the stamps rebuilds the list), so that neighbours share cache lines;
 #: below it the list keeps its order and the pass is not paid.
 DENSE_FRACTION_INV = 8
-#: _OPPOSITE[o]: the index of the offset -o.
-_OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=np.int64)
 
 
 def _positive(name: str, value) -> float:
@@ -637,8 +637,7 @@ class Avalanche:
         wakes only the cells that the new gravity sets moving (every cell before this stage
         first ran, or when tipped)."""
         st = state
-        self._apply_gravity(st, orientation.gravity, orientation.up, orientation.b,
-                            orientation.tipped, self.tan_repose)
+        self._apply_orientation(orientation, st)
         if not st.snap_valid or st.tipped:
             self.wake_all(st)
         else:
@@ -648,16 +647,19 @@ class Avalanche:
         """The frame's :meth:`set_orientation` and :meth:`wake_changed` in one: new gravity,
         then the cells it sets moving and those whose height changed since this stage last
         ran are woken, in one pass (a fresh state starts, :meth:`start`)."""
-        self._apply_gravity(st, orientation.gravity, orientation.up, orientation.b,
-                            orientation.tipped, self.tan_repose)
+        self._apply_orientation(orientation, st)
         if not st.snap_valid:
             self.start(h, st)
         elif st.tipped:
             self.wake_all(st)
             self._wake_changed(h, st)
         else:
-            _wake_cells(WAKE_CHANGED_OR_UNSTABLE, self._no_indices, h, st.snap, st.b, self._nb,
-                        st.thr, self.tolerance, st.mark, st.lists, st.counters)
+            self._wake_pass(WAKE_CHANGED_OR_UNSTABLE, h, st)
+
+    def _apply_orientation(self, orientation, st):
+        """:meth:`_apply_gravity` of a frame's :class:`gib_ros.core.gravity.Orientation`."""
+        self._apply_gravity(st, orientation.gravity, orientation.up, orientation.b,
+                            orientation.tipped, self.tan_repose)
 
     def _apply_gravity(self, st, gravity, up, b, tipped, tan_t):
         """Store a unit ``gravity`` in ``st``: the bottom ``b`` (None: level, or no bottom
@@ -744,12 +746,16 @@ class Avalanche:
             st.snap_valid = True
             self.wake_all(st)
             return self.n
-        return int(_wake_cells(WAKE_CHANGED, self._no_indices, h, st.snap, st.b, self._nb, st.thr,
-                               0.0, st.mark, st.lists, st.counters))
+        return int(self._wake_pass(WAKE_CHANGED, h, st))
 
     def _wake_unstable(self, h, st):
         """Wake the cells of ``h`` with a pair over threshold (and their neighbours)."""
-        return _wake_cells(WAKE_UNSTABLE, self._no_indices, h, st.snap, st.b, self._nb, st.thr,
+        return self._wake_pass(WAKE_UNSTABLE, h, st)
+
+    def _wake_pass(self, mode, h, st):
+        """One :func:`_wake_cells` pass over every cell (``mode``: WAKE_CHANGED,
+        WAKE_UNSTABLE or WAKE_CHANGED_OR_UNSTABLE) on the heights ``h``; how many it woke."""
+        return _wake_cells(mode, self._no_indices, h, st.snap, st.b, self._nb, st.thr,
                            self.tolerance, st.mark, st.lists, st.counters)
 
     def start(self, h, state=None) -> int:
