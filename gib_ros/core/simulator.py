@@ -185,7 +185,7 @@ class Simulator:
         quaternion (x, y, z, w) from the container to a z-up world. ValueError for a bad
         gravity, orientation or dt (state unchanged)."""
         res = step(self.scene, self._state, gravity=gravity, dt=dt, orientation=orientation)
-        if res.moved:
+        if not res.idle:    # (not res.moved: a film of 5e-324 m moves, its volume rounds to 0)
             self._mirror_stale = True              # the (ny, nx) mirror is rebuilt when read
         return res
 

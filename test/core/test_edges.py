@@ -114,3 +114,18 @@ def test_short_repr_cuts_long_values_to_the_limit_and_survives_a_bad_repr():
     assert cut == "'aaaaaa..." and len(cut) == 10
     assert len(short_repr(list(range(1000)))) == 80
     assert short_repr(Hostile()) == "<Hostile>"
+
+
+def test_heights_read_every_frame_follow_a_film_whose_volume_rounds_to_zero():
+    """A film of 5e-324 m over the whole skillet, tilted at once to 60 deg: a frame that
+    moves only such heights reports moved=False (its volume times the cell area is 0), yet
+    the (rows, cols) mirror read every frame stays the state's (it was rebuilt only after
+    frames that moved, and showed a 56 deg face the state no longer had)."""
+    c = Simulator({"initial": {"preset": "none"}}).container
+    sim = Simulator({"initial": {"heights": np.where(c.mask, 5e-324, 0.0)}})
+    a, az = np.radians(60.0), np.radians(17.0)
+    g = (np.sin(a) * np.cos(az), np.sin(a) * np.sin(az), -np.cos(a))
+    while sim.frame < 300 and not sim.settled:
+        sim.step(gravity=g)
+        np.asarray(sim.heights)                        # read every frame
+    assert np.array_equal(np.asarray(sim.heights), sim.state.heights_grid(c))
