@@ -423,6 +423,8 @@ class TSCollapse:
         that does not overlap a collapse in progress (or the tool's cells, ``blocked``)
         gets its TS (§III.B) added to ``state``. Returns the events of the collapses
         started."""
+        if b_slope >= tan_repose:
+            return []                         # no cone of repose stands on such a bottom
         busy = state.busy_area()
         if blocked is not None:               # the tool's cells act as a collapse in progress
             busy = blocked.copy() if busy is None else (busy | blocked)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from gib_ros.core import Scene, SimState, step
+from gib_ros.core import CollapseEvent, Scene, SimState, step
 from gib_ros.core.collapse import FrameContext
 from gib_ros.core.gravity import quaternion_from_tilt
 from gib_ros.core import ts_search
@@ -185,3 +185,18 @@ def test_on_a_level_pan_a_collapse_in_progress_that_would_lift_material_is_dropp
     out = ts.step(h, FrameContext(b=None, b_slope=0.0, tan_repose=scene.material.tan_repose,
                                   cell_area=scene.container.cell_area, dt=1 / 60), state)
     assert out.moved > 0.0 and h[101] < before[101]
+
+
+def test_no_collapse_starts_on_a_bottom_steeper_than_repose():
+    """Past the angle of repose no cone of repose can stand on the bottom, so the TS starts
+    none (the slide's run and the avalanche take the pile down); just below it, it does."""
+    def events_at(tilt):
+        sc = Scene.from_dict({"collapse_model": "ts", "avalanche": False})
+        state = SimState.initial(sc)
+        started = []
+        for _ in range(5):
+            started += step(sc, state, orientation=quaternion_from_tilt(0.0, tilt)).events
+        return [e for e in started if isinstance(e, CollapseEvent)]
+    repose = Scene.from_dict({}).material.angle_of_repose_deg
+    assert events_at(repose + 2.0) == []
+    assert events_at(repose - 15.0) != []
