@@ -70,13 +70,20 @@ repose runs off at the speed of its fall instead of thinning forever (a film thi
 tol leaves whole). The flux is h v per
 metre of face: the advected outflow is v_i h_i tau / (dx <d>_i), with <d>_i the
 excess-weighted mean neighbour distance in cells (the mass moves at v whether it goes to an
-axis or a diagonal neighbour). A frame of dt seconds runs substeps of
-tau = min(remaining, C dx / v_max), C = :data:`COURANT` (v_max from the tallest donor):
-about ceil(dt v_max / (C dx)) of them, each donor moving at most C of a cell. The motion thus
-depends on dt and dx only through the grid's own error, and a collapse of height H lasts a
-multiple of sqrt(H / g). c is calibrated so that a column of aspect ratio 1 stops in about
-3 sqrt(H / g), as granular columns do (Lube, Huppert, Sparks & Hallworth 2004, J. Fluid
-Mech. 508; Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
+axis or a diagonal neighbour). Substeps are always whole: tau = C dx / v_max,
+C = :data:`COURANT` (v_max from the tallest donor), each donor moving at most C of a cell. A
+frame of dt seconds runs those that fit in dt plus the time the last frame left over, and
+carries what is left to the next frame (:attr:`AvalancheState.waiting`): so the sequence of
+substeps, and the motion, is the same whatever the frames are (a frame shorter than a
+substep may run none). A substep cut to the end of a frame would not do: where a pair is
+held by its cap (half its excess, above) rather than by the advected flux, a short substep
+moves as much as a whole one, so finer frames collapsed faster (a 3 cm column on a 64^2
+grid came within 1 % of its settled shape in 0.08 s at dt 1/240 s and 0.17 s at 1/60).
+The motion thus depends on dt only through when a frame samples it and on dx only through
+the grid's own error, and a collapse of height H lasts a multiple of sqrt(H / g). c is
+calibrated so that the front of a column of aspect ratio 1 stops in about 2 to 3 sqrt(H / g),
+as granular columns do (Lube, Huppert, Sparks & Hallworth 2004, J. Fluid Mech. 508;
+Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
 :data:`FLOW_SPEED_COEFFICIENT` for the measured figures.
 
 The active region. The kernel visits only awake cells (a list it keeps): a cell that gave or
@@ -104,11 +111,12 @@ from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS
 from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom,
                       unit_gravity)
 
-#: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated so that a column of
-#: aspect ratio 1 stops in about 3 sqrt(H / g) (Lube et al. 2004; Lajeunesse et al. 2004):
-#: with c = 0.33 a column of H = R = 3 cm on a level pan (theta 40 deg, dt 1/240 s) is within
-#: 1 % (L1 / volume) of its settled shape after 2.9 sqrt(H / g) on a 128^2 grid and 3.0 on
-#: 256^2 (1.4 on a coarse 64^2 grid, where the column is only 7 cells in radius).
+#: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated on a column of H = R = 3 cm
+#: on a level pan (theta 40 deg): with c = 0.33 its front (where h > H / 100) comes within a
+#: cell of its final foot after 2.0 sqrt(H / g) on a 128^2 grid and 3.0 on 256^2, as a
+#: granular column's front stops at about 3 sqrt(H / g) (Lube et al. 2004; Lajeunesse et al.
+#: 2004); the whole field is within 1 % (L1 / volume) of its settled shape after 3.9, 4.0 and
+#: 4.3 sqrt(H / g) on 64^2, 128^2 and 256^2, at any dt.
 FLOW_SPEED_COEFFICIENT = 0.33
 
 #: Courant fraction C: no donor moves more than C cell lengths in one substep (0, 1].
@@ -215,18 +223,22 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_sum, shares,
+def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, share_sum, shares,
            n_shares, rate, hup, cap_out, cap_in, indeg, inflow, order, donors, keep, changed,
-           snap, record, dt, dx, speed_coeff, g, courant, tol, recording):
-    """One frame of dt seconds: substeps until the time is used or every cell sleeps.
+           snap, record, clock, dt, dx, speed_coeff, g, courant, tol, recording):
+    """One frame of dt seconds: whole substeps until the next one does not fit in the time
+    carried in (``clock[0]``) plus dt, or every cell sleeps; the time left over is carried
+    out in ``clock[0]`` (0 once nothing can flow).
 
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
-    ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). Scratch: flux
+    ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). ``brim`` (n,):
+    the height (m) above which a cell pours over the wall (inf where it cannot); a cell
+    at its brim is a sink: it takes any inflow, and what rises above the brim leaves. Scratch: flux
     (n, 8) (a donor's share weights, then its fluxes), share_sum, shares (n, 8) and n_shares
     (a donor's offsets that get a share, the first n_shares[i] of row i), rate, cap_out,
     cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets the fluxes (m) of every
     substep added when ``recording``. Returns (moved height summed over
-    cells (m), substeps run, seconds simulated before all slept or dt).
+    cells (m), substeps run, seconds they simulated, height poured over the brim (m)).
     """
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
         if mark[j] != stamp:
@@ -251,8 +263,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
     count = state[1]
     epoch = state[2]
     moved = 0.0
+    poured = 0.0
+    avail = clock[0] + dt
     t = 0.0
     nsub = 0
+    waiting = False
     while count > 0:
         lst = lists[cur]
         if count * DENSE_FRACTION_INV > n:   # many awake: visit them in cell order
@@ -330,6 +345,8 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
                 # the receiver's side of the pair: its donors and its gain cap
                 if indeg[k] == 0 or 0.5 * e < cap_in[k]:
                     cap_in[k] = 0.5 * e
+                if h[k] >= brim[k]:                # full to the brim: what comes pours out
+                    cap_in[k] = math.inf
                 indeg[k] += 1
             cap_out[i] = 0.5 * emin
             share_sum[i] = 1.0 if film else esum
@@ -341,12 +358,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
             if hup[i] > hmax:
                 hmax = hup[i]
         if hmax > 0.0:                             # else nothing can flow
-            remaining = dt - t
             vmax = speed_coeff * math.sqrt(g * hmax)
             tau = courant * dx / vmax
-            last = tau >= remaining
-            if last:
-                tau = remaining
+            if tau > (avail - t) * (1.0 + 1e-12):  # it does not fit: it waits for the next
+                waiting = True                     # frame (the list stays as it is; only
+                break                              # scratch was written)
             # D: downhill (a topological order of the flow graph, which has no cycle: phi falls
             # along every edge): outflow = min(advected, inflow + loss cap). A donor done pushes
             # its fluxes, and the height it is fed from, on to its receivers.
@@ -430,6 +446,9 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
             if changed[i]:
                 if h[i] < 0.0:
                     h[i] = 0.0
+                elif h[i] > brim[i]:
+                    poured += h[i] - brim[i]
+                    h[i] = brim[i]
                 snap[i] = h[i]
                 for o in range(8):
                     j = nb[i, o]
@@ -441,14 +460,12 @@ def _frame(h, b, nb, dist, thr, opp, blocked, mark, lists, state, flux, share_su
         if hmax == 0.0:
             break
         nsub += 1
-        if last:
-            t = dt
-            break
         t += tau
+    clock[0] = max(0.0, avail - t) if waiting else 0.0
     state[0] = cur
     state[1] = count
     state[2] = epoch
-    return moved, nsub, t
+    return moved, nsub, t, poured
 
 
 #: What :func:`_wake_cells` wakes: the cells it is given, those whose height changed,
@@ -529,6 +546,7 @@ class AvalancheState:
         self.tipped = False
         self.gravity = None
         self.source = None                # the Orientation b and thr were computed for
+        self.clock = np.zeros(1)          # s carried to the next frame (see :attr:`waiting`)
 
     def copy(self) -> "AvalancheState":
         """An independent copy."""
@@ -546,6 +564,12 @@ class AvalancheState:
     def settled(self) -> bool:
         """True when every cell sleeps (no pair over threshold outside blocked areas)."""
         return self.counters[1] == 0
+
+    @property
+    def waiting(self) -> bool:
+        """True when material flows but its next substep did not fit in the last frame: the
+        time left over is carried to the next frame."""
+        return self.clock[0] > 0.0
 
 
 class Avalanche:
@@ -569,7 +593,7 @@ class Avalanche:
 
     def __init__(self, container, tan_repose: float, gravity=LEVEL_GRAVITY,
                  speed_coefficient: float = FLOW_SPEED_COEFFICIENT,
-                 courant: float = COURANT):
+                 courant: float = COURANT, pours_at_rim: bool = False):
         cells = container.cells
         self.container = container
         self.n = cells.n
@@ -602,10 +626,15 @@ class Avalanche:
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
+        self._brim = np.full(n, math.inf)       # the height a cell pours out above (m)
+        if pours_at_rim:
+            self._brim[cells.rim] = float(container.wall_height)
+        self.pours_at_rim = bool(pours_at_rim)
         self._record = np.zeros((1, 8))
         self._no_indices = np.zeros(0, dtype=np.int64)
         self.substeps = 0
         self.elapsed = 0.0
+        self.poured = 0.0
         self.state = self.new_state(gravity)
 
     def new_state(self, gravity=LEVEL_GRAVITY) -> AvalancheState:
@@ -769,6 +798,7 @@ class Avalanche:
         st.snap_valid = True
         st.counters[1] = 0
         st.counters[2] += 1                     # a new epoch: no cell is on the list
+        st.clock[0] = 0.0
         if st.tipped:
             return 0
         self._wake_unstable(h, st)
@@ -790,8 +820,9 @@ class Avalanche:
         ``blocked``: optional bool cell mask (n,): cells that neither give nor receive in
         this frame (a collapse in progress owns them). ``record``: add every substep's
         fluxes (m, per donor and offset) to :attr:`recorded` (zeroed first), for tests.
-        Returns the volume moved (m^3). Sets :attr:`substeps` and :attr:`elapsed` (s
-        simulated before everything slept, or dt). ValueError naming the argument for bad
+        Returns the volume moved (m^3). Sets :attr:`substeps` and :attr:`elapsed` (s the
+        substeps simulated: whole substeps only, the rest of dt carried to the next step,
+        see :attr:`AvalancheState.waiting`). ValueError naming the argument for bad
         input (nothing changes then)."""
         st = self._st(state)
         h = self._check_h(h)
@@ -808,27 +839,28 @@ class Avalanche:
                 self._record = np.zeros((self.n, 8))
             else:
                 self._record[...] = 0.0
-        return self._advance(h, dt, blk, st, record)
+        return self._advance(h, dt, blk, st, record)[0]
 
-    def _advance(self, h, dt, blk, st, record=False) -> float:
-        """:meth:`step` on arguments already checked (``blk`` a bool cell mask)."""
+    def _advance(self, h, dt, blk, st, record=False) -> tuple:
+        """:meth:`step` on arguments already checked (``blk`` a bool cell mask); returns
+        (volume moved, volume poured over the rim) in m^3."""
         if not st.snap_valid:
             st.snap[...] = h
             st.snap_valid = True
         if st.tipped or st.counters[1] == 0:
-            self.substeps, self.elapsed = 0, 0.0
-            return 0.0
-        moved, nsub, t = _frame(h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk,
-                                st.mark, st.lists, st.counters, self._flux,
-                                self._share_sum, self._shares, self._n_shares, self._rate,
-                                self._hup, self._cap_out, self._cap_in, self._indeg,
-                                self._inflow, self._order, self._donors,
-                                self._keep, self._changed, st.snap,
-                                self._record, dt, self.dx, self.speed_coefficient,
-                                STANDARD_GRAVITY, self.courant, self.tolerance, record)
+            self.substeps, self.elapsed, self.poured = 0, 0.0, 0.0
+            return 0.0, 0.0
+        moved, nsub, t, poured = _frame(
+            h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk, self._brim, st.mark,
+            st.lists, st.counters, self._flux, self._share_sum, self._shares, self._n_shares,
+            self._rate, self._hup, self._cap_out, self._cap_in, self._indeg, self._inflow,
+            self._order, self._donors, self._keep, self._changed, st.snap, self._record,
+            st.clock, dt, self.dx, self.speed_coefficient, STANDARD_GRAVITY, self.courant,
+            self.tolerance, record)
         self.substeps = int(nsub)
         self.elapsed = float(t)
-        return float(moved) * self.cell_area
+        self.poured = float(poured) * self.cell_area
+        return float(moved) * self.cell_area, self.poured
 
     @property
     def recorded(self) -> np.ndarray:
@@ -837,14 +869,15 @@ class Avalanche:
         return self._record.copy()
 
 
-def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
+def avalanche_stage(scene, state, dt: float, blocked=None) -> tuple:
     """The avalanche stage of a frame: after the collapse model, every face left steeper
     than repose against the current gravity relaxes (module docstring) for ``dt`` seconds,
-    outside ``blocked`` (the cells of a collapse in progress). Returns the volume moved
-    (m^3); 0 when the scene has no avalanche."""
+    outside ``blocked`` (the cells of a collapse in progress). What it brings over the
+    rim's brim pours out and is added to ``state.spilled``. Returns (volume moved, volume
+    poured) in m^3; (0, 0) when the scene has no avalanche."""
     kernel, st = scene.avalanche, state.avalanche
     if kernel is None:
-        return 0.0
+        return 0.0, 0.0
     if st.source is not state.orientation:           # gravity changed: new thresholds; wake
         kernel._reorient(state.orientation, state.h, st)   # what it sets moving and what
         st.source = state.orientation                 # slide, collapse, pour wrote
@@ -854,7 +887,10 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> float:
         kernel._wake_changed(state.h, st)             # what slide, collapse, pour wrote
     # the state's own heights, the frame's checked dt and a cell mask built by the frame:
     # nothing to validate again
-    return kernel._advance(state.h, dt, kernel._unblocked if blocked is None else blocked, st)
+    moved, poured = kernel._advance(state.h, dt,
+                                    kernel._unblocked if blocked is None else blocked, st)
+    state.spilled += poured
+    return moved, poured
 
 
 __all__ = ["Avalanche", "AvalancheState", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",

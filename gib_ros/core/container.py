@@ -280,6 +280,18 @@ class CellVectors:
                     *self.neighbour.values(), *self.inside.values()):
             arr.setflags(write=False)
 
+    def downhill_first(self, sx: int, sy: int) -> np.ndarray:
+        """The cell indices (int64, read-only) ordered so that a cell comes after its
+        neighbours at (0, sx) and (sy, 0): rows from the ``sy`` end, within a row columns
+        from the ``sx`` end (sx, sy in {-1, +1}). Built once per direction."""
+        orders = self.__dict__.setdefault("_downhill_first", {})
+        key = (1 if sx >= 0 else -1, 1 if sy >= 0 else -1)
+        if key not in orders:
+            order = np.lexsort((-key[0] * self.cols, -key[1] * self.rows)).astype(np.int64)
+            order.setflags(write=False)
+            orders[key] = order
+        return orders[key]
+
     def gather(self, grid: np.ndarray) -> np.ndarray:
         """Values of a (ny, nx) array at the inside cells (a copy)."""
         return grid[self.rows, self.cols]

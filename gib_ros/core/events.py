@@ -93,7 +93,9 @@ class StepResult:
 
     events: collapses started in this step (CollapseEvent) and, when the step poured
     material over the rim, one SpillEvent; spilled_volume: m^3 poured over the rim in
-    this step; moved: whether any height changed; volume: m^3 left in the container;
+    this step; moved: whether any height changed, or the GIB is in motion and its next
+    slide or avalanche substep falls in a later frame (a frame shorter than the substep
+    its speed sets; False means at rest); volume: m^3 left in the container;
     idle: the step found nothing to do and skipped the work; slid_volume,
     collapsed_volume and avalanche_volume: m^3 the manipulation TS (§II.B), the collapse
     model and the avalanche stage moved; pushed_volume: m^3 the tool carried (issue 11,

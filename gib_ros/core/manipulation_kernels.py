@@ -12,23 +12,30 @@ from .compiled import njit
 
 
 @njit
-def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, courant1,
+def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, courant0, courant1,
                    threshold0, threshold1, weight0, weight1, steepest0, steepest1, n_sub,
                    film_height, negligible):
-    """Run ``n_sub`` substeps of the slide on ``h`` in place, all fluxes of a substep from
-    the same heights (a Jacobi update). Per axis a (0 and 1; an axis of index -1 is not
-    used): ``stencil[axis_a]`` the downhill neighbour of each cell (itself at a wall; the
-    rows of :attr:`gib_ros.core.container.CellVectors.stencil`), where with ``use_blocked``
-    a cell of ``blocked`` and its neighbours read as walls to each other; ``courant_a``,
-    ``threshold_a`` (friction drop, m), ``weight_a`` (the axis' share of a film),
-    ``steepest_a`` (the repose drop, m). Only cells holding material give: the kernel visits
-    the cells with h > 0 and every cell they pour into, so its work follows the material,
-    not the pan. An open face (drop past the friction threshold, not onto a thicker column)
-    passes ``courant`` of the column (a film under ``film_height`` its ``weight`` share
-    whole); into a jammed column no more than levels the two; a face steeper than
-    ``steepest`` runs down half its excess; what is below ``negligible`` stops. Stops early
-    once a substep moves nothing. Returns (moved height summed over cells and substeps (m),
-    whether any height changed)."""
+    """Run ``n_sub`` substeps of the slide on ``h`` in place. Per axis a (0 and 1; an axis of
+    index -1 is not used): ``stencil[axis_a]`` the downhill neighbour of each cell (itself
+    at a wall; the rows of :attr:`gib_ros.core.container.CellVectors.stencil`), where with
+    ``use_blocked`` a cell of ``blocked`` and its neighbours read as walls to each other;
+    ``courant_a`` (the share of a column that moves on along a in a substep), ``threshold_a``
+    (friction drop, m), ``weight_a`` (the axis' share of a film), ``steepest_a`` (the
+    repose drop, m).
+
+    A substep visits the cells in ``order``, in which every cell comes after its downhill
+    neighbours (:meth:`gib_ros.core.container.CellVectors.downhill_first`), so a column
+    knows whether the one in front of it moved on: a column gives only what it held when
+    the substep began (what flows in moves on in the next one). Where the surface
+    phi = h + b falls to the neighbour by more than the friction drop, the column passes
+    ``courant`` of itself (a film under ``film_height`` its ``weight`` share whole) if the
+    column in front moved on all of its own share or was empty; behind one held in front
+    (by a wall, the tool, or what they hold) it is held too: a layer slides until the wall
+    or material holds it, and sliding never piles anything up (so nothing climbs). A face
+    steeper than ``steepest`` runs down half its excess (at most the column's share): the
+    only way material gets onto a held pile here (the avalanche stage does the rest). What
+    is below ``negligible`` stops. Stops early once a substep moves nothing. Returns (moved
+    height summed over cells and substeps (m), whether any height changed)."""
     n_axes = 2 if axis1 >= 0 else 1
     if axis0 < 0:
         axis0, courant0, threshold0, weight0, steepest0 = (axis1, courant1, threshold1,
@@ -39,6 +46,7 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
     threshold = (threshold0, threshold1)
     weight = (weight0, weight1)
     steepest = (steepest0, steepest1)
+    total = courant0 + (courant1 if n_axes == 2 else 0.0)
 
     def neighbour(a, i):                 # the downhill neighbour along axis a (i: a wall)
         k = stencil[axes[a], i]
@@ -47,68 +55,48 @@ def slide_substeps(h, b, stencil, blocked, use_blocked, axis0, axis1, courant0, 
         return k
 
     n = h.size
-    on = np.zeros(n, dtype=np.bool_)
-    lst = np.empty(n, dtype=np.int64)
-    nbr = np.empty((n_axes, n), dtype=np.int64)   # nbr[a, p]: the neighbour of lst[p]
-    before = np.empty(n)
-    count = 0
-    for i in range(n):                   # the cells holding material, in cell order
-        if h[i] > 0.0:
-            on[i] = True
-            lst[count] = i
-            for a in range(n_axes):
-                nbr[a, count] = neighbour(a, i)
-            before[i] = h[i]
-            count += 1
-    q = np.empty((n_axes, n))
-
-    def open_face(a, i, k):              # i passes on to k along axis a: a drop past the
-        return (k != i and (h[i] + b[i]) - (h[k] + b[k]) > threshold[a]   # friction drop,
-                and h[i] >= h[k])        # not onto a thicker column
-
+    before = h.copy()
+    free = np.ones(n, dtype=np.bool_)    # moved on all of its share this substep (or empty)
     moved = 0.0
     for _ in range(n_sub):
-        givers = count
-        for a in range(n_axes):
-            for p in range(givers):
-                i = lst[p]
-                k = nbr[a, p]
-                v = 0.0
-                if k != i:
-                    hi = h[i]
-                    if open_face(a, i, k):
-                        v = weight[a] * hi if hi < film_height else hi * courant[a]
-                        if not open_face(a, k, neighbour(a, k)):     # the column in front
-                            v = min(v, 0.5 * (hi - h[k]))            # is jammed
-                    drop = (hi + b[i]) - (h[k] + b[k])
-                    if drop > steepest[a]:           # steeper than repose: runs down over it
-                        v = max(v, min(weight[a] * hi, 0.5 * (drop - steepest[a])))
-                q[a, p] = v if v >= negligible else 0.0
         sub = 0.0
-        for a in range(n_axes):              # per axis: every outflow, then every inflow
-            for p in range(givers):
-                h[lst[p]] -= q[a, p]
-                sub += q[a, p]
-            for p in range(givers):
-                k = nbr[a, p]
-                if not on[k]:                # a new cell with material: visited from now on
-                    on[k] = True
-                    lst[count] = k
-                    for c in range(n_axes):
-                        nbr[c, count] = neighbour(c, k)
-                    before[k] = h[k]
-                    count += 1
-                h[k] += q[a, p]
-        for p in range(givers):
-            i = lst[p]
-            if h[i] < 0.0:
-                h[i] = 0.0                   # rounding only: outflows never exceed h
+        for p in range(n):
+            i = order[p]
+            hi = h[i]                    # its donors come later: what it held at the start
+            free[i] = True
+            if hi <= 0.0:
+                continue
+            phi_i = hi + b[i]
+            film = hi < film_height
+            out = 0.0
+            for a in range(n_axes):
+                k = neighbour(a, i)
+                if k == i:               # a wall (or the tool) in front: it stays
+                    continue
+                q = 0.0
+                drop = phi_i - (h[k] + b[k])
+                if drop > threshold[a]:          # the surface falls faster than friction
+                    q = weight[a] * hi if film else courant[a] * hi
+                    if not free[k]:              # the one in front is held: so is this one
+                        q = 0.0
+                if drop > steepest[a]:           # steeper than repose: runs down over it
+                    q = max(q, min(courant[a] * hi, 0.5 * (drop - steepest[a])))
+                if q < negligible:
+                    q = 0.0
+                if q > 0.0:
+                    h[k] += q
+                    out += q
+            share = hi if film else total * hi
+            free[i] = out >= share * (1.0 - 1e-12)
+            if out > 0.0:
+                h[i] = max(0.0, hi - out)    # rounding only: out never exceeds hi
+                sub += out
         moved += sub
         if sub == 0.0:
             break
     changed = False
-    for p in range(count):
-        if h[lst[p]] != before[lst[p]]:
+    for i in range(n):
+        if h[i] != before[i]:
             changed = True
             break
     return moved, changed

@@ -41,6 +41,10 @@ from .manipulation_kernels import pour_rim, slide_substeps
 
 MAX_SLIDE_SPEED = 0.5   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
 
+#: The Courant number of a slide substep: the share of a column it moves on (its axes' shares
+#: add up to this). Fixed, so that the upwind shift smears a sliding layer alike at every dt.
+SLIDE_COURANT = 0.5
+
 #: A column thinner than this (m, a hundredth of a millimetre) that slides moves on whole:
 #: the upwind shift would otherwise leave an ever-thinning film behind that never stops.
 FILM_HEIGHT = 1e-5
@@ -59,34 +63,74 @@ def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> flo
 def slide_stage(scene, state, dt: float, blocked=None) -> float:
     """The slide stage of a frame (§II.B): update the sliding speed of ``state`` under its
     tilt and move the GIB by it; returns the volume moved (m^3). Level: at rest.
-    ``blocked``: bool cell vector of cells the tool holds (walls to the slide), or None."""
+    ``blocked``: bool cell vector of cells the tool holds (walls to the slide), or None.
+
+    The GIB moves in whole substeps of a fixed Courant number (SLIDE_COURANT, :func:`slide`):
+    a frame adds the distance it slid to ``state.slide_progress`` (in substeps) and runs the
+    whole substeps in it, carrying the rest to the next frame. So the motion is the same
+    whatever the frames are. With the Courant number of a substep set by the frame (v dt
+    over the substeps that frame needed), the upwind shift smeared the layer more at some
+    dt than at others, and its jam and run limits (per substep) acted more often per second
+    in short frames: this stage and the pour alone, on a 1 cm layer in a 0.2 m pan of 64^2
+    cells held at 25 deg, spilled 3.1e-5 m^3 in 2 s at dt 1/240 s and 1.2e-4 m^3 at 1/60.
+    A substep that moves nothing means jammed: the GIB is at rest (``state.slide_jammed``,
+    speed 0) until heights or gravity change or the tool moves (the frame clears it,
+    :func:`gib_ros.core.step.step`); what a substep does does not depend on the speed, so
+    the same substep would move nothing later either."""
     o = state.orientation
-    if o.b is None:
+    if o.b is None or state.slide_jammed:
         state.slide_speed = 0.0
+        state.slide_progress = 0.0
         return 0.0
     m, c = scene.material, scene.container
-    state.slide_speed = slide_speed(state.slide_speed, o.up, m.tan_friction, dt)
+    v0 = state.slide_speed
+    state.slide_speed = slide_speed(v0, o.up, m.tan_friction, dt)
     if state.slide_speed <= 0.0:
+        state.slide_progress = 0.0
         return 0.0
-    slid, changed = _slide(state.h, o.b, c.cells, c.resolution, state.slide_speed, o.up,
-                           m.tan_friction, dt, m.tan_repose, blocked)
+    # the distance of the frame: the mean of the speeds at its ends (exact while the
+    # acceleration holds, so it does not depend on how the time is cut into frames)
+    distance = 0.5 * (v0 + state.slide_speed) * dt
+    state.slide_progress += substeps_for(distance, c.resolution, o.up)
+    n_sub = int(state.slide_progress)
+    if n_sub == 0:
+        return 0.0                                # under way: the next cell in a later frame
+    state.slide_progress -= n_sub
+    slid, changed = _slide(state.h, o.b, c.cells, c.resolution, o.up, m.tan_friction, n_sub,
+                           m.tan_repose, blocked)
     slid = slid * c.cell_area if changed else 0.0   # fluxes below the heights' resolution
-    if slid == 0.0:
-        state.slide_speed = 0.0                  # jammed against the wall: at rest
+    if slid == 0.0:                              # jammed against the wall: at rest
+        state.slide_speed = 0.0
+        state.slide_progress = 0.0
+        state.slide_jammed = True
     return slid
 
 
-def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarray,
-          tan_friction: float, dt: float, tan_repose: float = math.inf, blocked=None) -> float:
-    """Apply one frame of the manipulation TS to the cell vector ``h`` (m) in place.
+def substeps_for(distance: float, dx: float, up) -> float:
+    """The slide substeps (a float) in a ``distance`` (m) down the bottom's slope under the
+    unit ``up``: a substep moves SLIDE_COURANT of a column one cell along the axes, split
+    between them as the downhill direction d is, so it covers
+    SLIDE_COURANT dx / (|d_x| + |d_y|) m."""
+    sin_a = math.hypot(up[0], up[1])
+    if sin_a < 1e-12:
+        return 0.0
+    return distance * (abs(up[0]) + abs(up[1])) / (sin_a * dx * SLIDE_COURANT)
+
+
+def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
+          tan_friction: float, substeps: int = 1, tan_repose: float = math.inf,
+          blocked=None) -> float:
+    """Run ``substeps`` substeps of the manipulation TS on the cell vector ``h`` (m) in place.
 
     ``b``: bottom elevation of the cells (m); ``cells``: the container's CellVectors;
-    ``dx``: cell size (m); ``v``: sliding speed for this frame (m/s); ``up``: unit up vector
-    in the container frame; ``blocked``: bool cell vector of cells that are walls for this
-    frame (the tool's, :mod:`gib_ros.core.tool`), or None. Returns the volume moved per unit
-    cell area (m, summed).
+    ``dx``: cell size (m); ``up``: unit up vector in the container frame; ``blocked``: bool
+    cell vector of cells that are walls for this frame (the tool's,
+    :mod:`gib_ros.core.tool`), or None. A substep moves SLIDE_COURANT of every open column
+    one cell down the slope (:func:`substeps_for`; :func:`slide_stage` runs as many as the
+    speed covers). Returns
+    the volume moved per unit cell area (m, summed).
     Volume is conserved exactly (a face to a wall passes nothing) and heights stay >= 0
-    (the outflow Courant numbers add up to at most 1 per substep).
+    (the outflow Courant numbers add up to SLIDE_COURANT per substep).
 
     Per substep (a Jacobi update, the loops in
     :func:`gib_ros.core.manipulation_kernels.slide_substeps`), along each axis of the
@@ -98,7 +142,7 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, v: float, up: np.ndarr
     a substep, leaning or not; fluxes below SETTLE_TOLERANCE dx stop (the jam and run
     limits halve towards 0: what is left is no grain).
     """
-    return _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked)[0]
+    return _slide(h, b, cells, dx, up, tan_friction, substeps, tan_repose, blocked)[0]
 
 
 @functools.lru_cache(maxsize=8)
@@ -108,31 +152,29 @@ def _no_block(n: int) -> np.ndarray:
     return np.zeros(n, dtype=np.bool_)
 
 
-def _slide(h, b, cells, dx, v, up, tan_friction, dt, tan_repose, blocked=None):
+def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
     sin_a = math.hypot(up[0], up[1])
-    if v <= 0.0 or sin_a < 1e-12:
+    if n_sub <= 0 or sin_a < 1e-12:
         return 0.0, False
     d = (-up[0] / sin_a, -up[1] / sin_a)            # downhill direction on the bottom
-    shift = v * dt / dx                              # cells per frame
-    cx, cy = shift * abs(d[0]), shift * abs(d[1])
-    n_sub = max(1, int(math.ceil(cx + cy - 1e-12)))
-    share = abs(d[0]) + abs(d[1])
+    ax, ay = abs(d[0]), abs(d[1])
+    share = ax + ay
     # per axis: the index of (0, +-1) or (+-1, 0) in AXIS_OFFSETS (-1: no motion along it),
     # the Courant number, the friction drop, the share of a film, the repose drop
-    ax, ay = abs(d[0]), abs(d[1])
-    axis_x = (0 if d[0] > 0 else 1) if cx > 0.0 else -1
-    axis_y = (2 if d[1] > 0 else 3) if cy > 0.0 else -1
+    axis_x = (0 if d[0] > 0 else 1) if ax > 0.0 else -1
+    axis_y = (2 if d[1] > 0 else 3) if ay > 0.0 else -1
     use_blocked = blocked is not None    # the tool's cells are walls: a neighbour reads as itself
 
     def drop(tan, component):            # a slope's drop (m) across one cell of an axis in use
         return dx * tan * component if component > 0.0 else 0.0
 
+    order = cells.downhill_first(1 if d[0] >= 0 else -1, 1 if d[1] >= 0 else -1)
     moved, changed = slide_substeps(
-        h, b, cells.stencil, blocked if use_blocked else _no_block(cells.n), use_blocked,
-        axis_x, axis_y, cx / n_sub, cy / n_sub, drop(tan_friction, ax), drop(tan_friction, ay),
-        ax / share, ay / share, drop(tan_repose, ax), drop(tan_repose, ay), n_sub,
-        FILM_HEIGHT, SETTLE_TOLERANCE * dx)
+        h, b, cells.stencil, order, blocked if use_blocked else _no_block(cells.n), use_blocked,
+        axis_x, axis_y, SLIDE_COURANT * ax / share, SLIDE_COURANT * ay / share,
+        drop(tan_friction, ax), drop(tan_friction, ay), ax / share, ay / share,
+        drop(tan_repose, ax), drop(tan_repose, ay), n_sub, FILM_HEIGHT, SETTLE_TOLERANCE * dx)
     return float(moved), bool(changed)
 
 

@@ -224,7 +224,7 @@ class Scene:
         when the scene turns it off (the paper's models on their own)."""
         if not self.avalanche_enabled:
             return None
-        return Avalanche(self.container, self.material.tan_repose)
+        return Avalanche(self.container, self.material.tan_repose, pours_at_rim=True)
 
     @classmethod
     def from_dict(cls, data: dict | None = None) -> "Scene":

@@ -24,7 +24,12 @@ class SimState:
     :class:`gib_ros.core.container.CellVectors`); ``orientation``: the current gravity and
     the tilted bottom it gives (:class:`gib_ros.core.gravity.Orientation`); ``collapse``:
     the collapse model's own state (collapses in progress, :mod:`gib_ros.core.collapse`);
-    ``slide_speed``: speed of the GIB over the bottom (m/s, §II.B); ``spilled``: m^3 poured
+    ``slide_speed``: speed of the GIB over the bottom (m/s, §II.B); ``slide_progress``: the
+    part of a one-cell slide substep travelled and not yet moved (0 to 1); ``slide_jammed``:
+    the last slide substep moved nothing, so the GIB rests until heights or gravity change
+    (:func:`gib_ros.core.manipulation_ts.slide_stage`); ``pending_s``: the seconds of frames
+    not yet run as a pass of the stages (under :data:`gib_ros.core.step.SUBFRAME_S`);
+    ``spilled``: m^3 poured
     over the rim since the start; ``initial_volume``: m^3 at the start; ``time`` (s) and
     ``frame``: simulated so far; ``settled``: the last frame changed nothing and nothing is
     in progress, so frames are skipped until gravity changes or heights are written;
@@ -40,6 +45,9 @@ class SimState:
     initial_volume: float
     avalanche: object = None
     slide_speed: float = 0.0
+    slide_progress: float = 0.0
+    slide_jammed: bool = False
+    pending_s: float = 0.0
     spilled: float = 0.0
     time: float = 0.0
     frame: int = 0

@@ -28,8 +28,6 @@ Bad input (dt, gravity, orientation) raises ValueError before anything changes.
 """
 from __future__ import annotations
 
-import math
-
 from .avalanche import avalanche_stage
 from .collapse import FrameContext
 from .events import SpillEvent, StepResult
@@ -41,8 +39,9 @@ from .validate import time_step
 #: The default frame length (s): 60 frames a second.
 DEFAULT_DT = 1.0 / 60.0
 
-#: The longest pass of the stages (s) with the avalanche on: a longer frame runs as several.
-MAX_SUBFRAME_S = 1.0 / 60.0
+#: One pass of the stages (s) with the avalanche on: frames run whole passes of this length
+#: on a clock of their own (a longer frame runs several, a shorter one may run none).
+SUBFRAME_S = 1.0 / 60.0
 
 
 def frame_inputs(gravity=None, dt=DEFAULT_DT, orientation=None):
@@ -60,28 +59,44 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     (container frame, any length > 0; None keeps the last) or the container's
     ``orientation``, a quaternion (x, y, z, w) from the container to a z-up world.
 
-    With the avalanche on, a frame longer than MAX_SUBFRAME_S runs as that many equal
-    sub-frames (stages 2 to 5 each), so that what happens per stage pass (a pour at the
-    rim, a slide substep) happens as often per second whatever dt is; the paper's models
-    on their own (avalanche off) take one pass a frame, as the paper does."""
+    With the avalanche on, the stages (tool and 2 to 6) run in passes of exactly SUBFRAME_S
+    seconds: a frame adds dt to the time carried from the last one (``state.pending_s``)
+    and runs the whole passes in it, as a physics engine keeps a fixed time step whatever
+    the display's rate ("fix your timestep"). What happens once a pass (a collapse model's
+    search, a pour at the rim) then happens as often per second at any dt, and the state
+    after a given time is the same whether it came in frames of 1/240 s or 1/5 s (with a
+    pass a frame, the collapse search ran four times as often per simulated second at
+    1/240 s as at 1/60 s). A frame too short for a pass changes nothing; ``moved`` is then True
+    unless the state is settled (the GIB may be in motion). The slide's and the
+    avalanche's substeps keep their own time inside the passes too. The paper's models on
+    their own (avalanche off) take one pass a frame of dt, as the paper does."""
     g, dt = frame_inputs(gravity, dt, orientation)
     container = scene.container
     if g is not None and state.orientation.differs_from(g):
         state.orientation = orient(g, container.cells)      # 1. orient
         state.settled = False
+        state.slide_jammed = False
     state.time += dt
     state.frame += 1
     if state.settled:
         return StepResult(volume=state.rest_volume, idle=True)
     if state.orientation.tipped:
         return _tip_out(scene, state)
-    n = 1 if scene.avalanche is None else max(1, math.ceil(dt / MAX_SUBFRAME_S - 1e-6))
+    if scene.avalanche is None:                      # the paper's models: a pass a frame
+        n, length = 1, dt
+    else:
+        state.pending_s += dt
+        n = int(state.pending_s / SUBFRAME_S + 1e-9)
+        state.pending_s = max(0.0, state.pending_s - n * SUBFRAME_S)
+        length = SUBFRAME_S
+        if n == 0:                                   # no whole pass yet: nothing changes
+            return StepResult(moved=True, volume=state.volume(container))
     if n == 1:                                       # the usual frame: one pass, one result
-        total = _subframe(scene, state, dt)
+        total = _subframe(scene, state, length)
     else:
         total = StepResult()
         for _ in range(n):
-            res = _subframe(scene, state, dt / n)
+            res = _subframe(scene, state, length)
             total.events += res.events
             total.spilled_volume += res.spilled_volume
             total.slid_volume += res.slid_volume
@@ -98,12 +113,17 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
                                            total_spilled=state.spilled,
                                            model=scene.collapse_model))
     total.volume = state.rest_volume = state.volume(container)
+    if state.settled:
+        state.pending_s = 0.0
     return total
 
 
 def _subframe(scene, state, dt: float) -> StepResult:
     """The tool stage and stages 2 to 6 over ``dt`` seconds."""
     container = scene.container
+    ts = state.tool
+    if ts is not None and ts.pose != ts.at:      # the tool moves: what jammed may slide
+        state.slide_jammed = False
     tool = tool_stage(scene, state)                                              # tool
     blocked = tool.blocked
     slid = slide_stage(scene, state, dt, blocked)                                # 2. slide
@@ -114,13 +134,18 @@ def _subframe(scene, state, dt: float) -> StepResult:
     busy = collapse.busy_area
     if blocked is not None:
         busy = blocked if busy is None else (busy | blocked)
-    avalanche = avalanche_stage(scene, state, dt, busy)                          # 4. avalanche
-    spilled = pour_stage(scene, state) + tool.spilled                            # 5. pour
+    avalanche, poured = avalanche_stage(scene, state, dt, busy)                  # 4. avalanche
+    spilled = pour_stage(scene, state) + tool.spilled + poured                   # 5. pour
     moved = slid + collapse.moved + avalanche + tool.moved
+    if collapse.moved + avalanche + tool.moved > 0.0 or spilled > 0.0:   # heights changed:
+        state.slide_jammed = False                                       # it may slide
     # 6. settle; with the tool in, its cells keep the avalanche's list awake (it waits for
-    # the block to lift): a frame in which the avalanche moved nothing then counts as quiet
-    quiet = (state.avalanche is None or state.avalanche.settled
-             or (blocked is not None and avalanche == 0.0 and not state.collapse.busy))
+    # the block to lift): a frame in which the avalanche moved nothing, and has no substep
+    # waiting for the next frame, then counts as quiet
+    av = state.avalanche
+    quiet = (av is None or av.settled
+             or (blocked is not None and avalanche == 0.0 and not av.waiting
+                 and not state.collapse.busy))
     state.settled = (moved == 0.0 and spilled == 0.0 and not state.collapse.busy
                      and state.slide_speed == 0.0 and quiet)
     events = list(collapse.events)
@@ -129,7 +154,10 @@ def _subframe(scene, state, dt: float) -> StepResult:
     if spilled > 0.0:
         events.append(SpillEvent(volume=spilled, total_spilled=state.spilled,
                                  model=scene.collapse_model))
-    return StepResult(events=events, spilled_volume=spilled, moved=moved > 0.0 or spilled > 0.0,
+    # in motion, its next slide or avalanche substep in a later frame
+    waiting = state.slide_speed > 0.0 or (av is not None and av.waiting)
+    return StepResult(events=events, spilled_volume=spilled,
+                      moved=moved > 0.0 or spilled > 0.0 or waiting,
                       slid_volume=slid, collapsed_volume=collapse.moved,
                       avalanche_volume=avalanche, pushed_volume=tool.moved,
                       swept_cells=tool.swept_cells)

@@ -410,6 +410,80 @@ def test_shape_and_settling_time_do_not_depend_on_dt_or_the_grid():
     assert l1(coarse128, f64) < 0.01
 
 
+@pytest.mark.parametrize("n", [64, 128])
+def test_a_collapse_takes_the_same_time_at_any_frame_rate(n):
+    """The sequence of substeps is the state's, not the frames': at dt 1/240, 1/60 and
+    1/25 s a column sleeps after the same simulated time, comes within 1 % of its settled
+    shape within one frame of the others and settles to the same field. (With the last
+    substep of a frame cut short, a cut substep held by its caps moved as much as a whole
+    one: on 64^2, 0.08 s at 1/240 against 0.17 s at 1/60.)"""
+    cont = round_pan(n)
+    runs = {dt: collapse(cont, eq.column(cont, H, H), dt) for dt in (1 / 240, 1 / 60, 1 / 25)}
+    final, t1, t_sleep = runs[1 / 240]
+    for dt, (f, t, ts) in runs.items():
+        assert abs(ts - t_sleep) <= 1e-9
+        assert abs(t - t1) <= max(dt, 1 / 240)
+        assert l1(f, final) <= 1e-12
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(shape=shapes, n=st.integers(6, 16), seed=st.integers(0, 2 ** 31),
+       roll=st.floats(-35, 35), pitch=st.floats(-35, 35), blobs=st.integers(1, 4),
+       split=st.integers(2, 5), dt=st.sampled_from([1 / 240, 1 / 60, 1 / 30, 0.1]))
+def test_splitting_frames_changes_nothing(shape, n, seed, roll, pitch, blobs, split, dt):
+    """Frames of dt / split give, at the end of every dt, the heights frames of dt give:
+    the time a frame does not use is carried to the next one, and a frame that has no
+    whole substep to run waits (``waiting``) instead of moving as if it had."""
+    cont = make(shape, n)
+    g = gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+    h_whole = random_field(cont, seed, blobs, 0.002)
+    h_split = h_whole.copy()
+    whole = Avalanche(cont, TAN, gravity=g)
+    parts = Avalanche(cont, TAN, gravity=g)
+    for _ in range(40):
+        whole.step(h_whole, dt)
+        for _ in range(split):
+            parts.step(h_split, dt / split)
+        assert np.allclose(h_split, h_whole, rtol=0.0, atol=1e-12 * max(h_whole.max(), 1e-9))
+        if whole.settled and parts.settled:
+            break
+    assert whole.settled == parts.settled
+
+
+def test_a_cell_full_to_the_brim_pours_what_flows_into_it():
+    """With ``pours_at_rim`` (the simulator's), a rim cell at the wall's height takes what
+    flows to it and what rises above the wall leaves, counted in ``poured``; the rest stays
+    within repose, no rim cell ends above the wall, and volume + poured is the start's."""
+    cont = square(12)
+    cells = cont.cells
+    wall = cont.wall_height
+    h = np.zeros(cells.n)
+    low = cells.cols == cells.cols.max()
+    h[low] = wall                                         # full to the brim at the +x wall
+    h[cells.cols == cells.cols.max() - 1] = wall + 0.02   # and a heap behind it, higher
+    h[cells.cols == cells.cols.max() - 2] = wall + 0.01
+    v0 = h.sum()
+    poured = 0.0
+    av = Avalanche(cont, TAN, pours_at_rim=True)
+    for _ in range(400):
+        av.step(h, 1 / 60)
+        poured += av.poured / av.cell_area
+        assert np.all(h >= 0.0) and h[cells.rim].max() <= wall
+        if av.settled:
+            break
+    assert av.settled and poured > 0.0
+    assert abs(h.sum() + poured - v0) <= 1e-12 * v0
+    assert np.max(excess(av, h)) <= av.tolerance
+    kept = h.copy()
+    h2 = np.where(low, wall, 0.0) + np.where(cells.cols == cells.cols.max() - 1, wall + 0.02, 0)
+    h2 += np.where(cells.cols == cells.cols.max() - 2, wall + 0.01, 0.0)
+    plain = Avalanche(cont, TAN)                          # on its own it pours nothing
+    for _ in range(400):
+        plain.step(h2, 1 / 60)
+        assert plain.poured == 0.0
+    assert abs(h2.sum() - v0) <= 1e-12 * v0 and h2.sum() > kept.sum()
+
+
 def test_tolerance_is_the_documented_fraction_of_dx():
     av = Avalanche(square(10), TAN)
     assert av.tolerance == SETTLE_TOLERANCE * av.dx

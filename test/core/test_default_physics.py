@@ -71,7 +71,10 @@ def test_the_settled_shape_does_not_depend_on_dt(initial):
     fine, t_fine = settled({**pan(64), "initial": {"heights": h0}}, dt=1 / 240)
     coarse, t_coarse = settled({**pan(64), "initial": {"heights": h0}}, dt=1 / 30)
     assert l1(fine.heights, np.asarray(coarse.heights), c) < 0.005
-    assert abs(t_fine - t_coarse) < 0.5                 # about the same seconds
+    # the same seconds: settled is seen in the first frame that moves nothing, so the two
+    # differ by less than two coarse frames (with a frame's last avalanche substep cut
+    # short, the cliff settled in 0.20 s at 1/240 and 0.43 s at 1/30)
+    assert abs(t_fine - t_coarse) < 2 * (1 / 30)
 
 
 def test_the_settled_shape_does_not_depend_on_the_grid():
@@ -101,3 +104,53 @@ def test_symmetric_scenes_stay_symmetric_at_every_grid(n):
     final = np.asarray(sim.heights)
     for mirrored in (final[::-1, :], final[:, ::-1], final.T):
         assert np.max(np.abs(final - mirrored)) <= 0.01 * top
+
+
+def test_frames_shorter_than_a_substep_report_motion_until_it_ends():
+    """On a coarse grid at 1 kHz most frames run no avalanche substep (the flow speed sets
+    them some 30 ms apart); those frames change no height but are not at rest: ``moved``
+    stays True until the state is settled, so "step until nothing moved" still means at
+    rest, and the settled field is the one 1/60 s frames reach."""
+    spec = {**square_pan(0.2, 20, wall_height=0.2),
+            "initial": {"heights": eq.layer(grid_of(0.2, 20), 0.03, (1.0, 0.0))}}
+    sim = Simulator(spec)
+    unchanged_frames = 0
+    for _ in range(20000):
+        before = np.array(sim.heights)
+        res = sim.step(dt=1e-3)
+        if not res.moved:
+            break
+        unchanged_frames += np.array_equal(np.array(sim.heights), before)
+    assert not res.moved and sim.settled and unchanged_frames > 100
+    frozen = np.array(sim.heights)
+    assert all(sim.step(dt=1e-3).idle for _ in range(50))
+    assert np.array_equal(np.array(sim.heights), frozen)
+    reference, _ = settled(spec, dt=1 / 60)
+    assert l1(frozen, np.asarray(reference.heights), None) < 1e-3
+
+
+def grid_of(side, n):
+    return Scene.from_dict({**square_pan(side, n), "initial": {"preset": "none"}}).container
+
+
+def test_a_tilted_pile_moves_alike_in_frames_of_any_length():
+    """The stages run in passes of 1/60 s on the state's own clock: under a held 25 deg
+    tilt, the default heap after 0.5, 1 and 1.5 s is the same to the bit in frames of
+    1/240, 1/60, 1/40 and 1/20 s."""
+    from gib_ros.core import gravity_from_quaternion, quaternion_from_tilt
+    g = gravity_from_quaternion(*quaternion_from_tilt(0.0, 25.0))
+    runs = {}
+    for dt in (1 / 240, 1 / 60, 1 / 40, 1 / 20):
+        sim = Simulator()
+        seen = {}
+        for k in range(1, round(1.5 / dt) + 1):
+            sim.step(gravity=g, dt=dt)
+            for t in (0.5, 1.0, 1.5):
+                if k == round(t / dt):
+                    seen[t] = np.array(sim.heights)
+        runs[dt] = seen
+    ref = runs[1 / 240]
+    assert not np.array_equal(ref[0.5], np.asarray(Simulator().heights))   # it moved
+    for dt, seen in runs.items():
+        for t in seen:
+            assert np.array_equal(seen[t], ref[t]), (dt, t)

@@ -1,17 +1,18 @@
 """§II.B the manipulation TS (gib_ros.core.manipulation_ts): Coulomb sliding speed, downhill
-in every direction, films moving on whole, the run over a pile past the angle of repose and
-the volume it reports."""
+in every direction, films moving on whole, the run over a pile past the angle of repose, the
+volume it reports, and motion that does not depend on how time is cut into frames."""
 import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from gib_ros.core import Scene, SimState
 from gib_ros.core.avalanche import SETTLE_TOLERANCE
 from gib_ros.core.gravity import (STANDARD_GRAVITY, gravity_from_quaternion, orient,
                                   quaternion_from_tilt)
-from gib_ros.core.manipulation_ts import (FILM_HEIGHT, MAX_SLIDE_SPEED, slide, slide_speed,
-                                          slide_stage)
+from gib_ros.core.manipulation_ts import (FILM_HEIGHT, MAX_SLIDE_SPEED, SLIDE_COURANT, slide,
+                                          slide_speed, slide_stage, substeps_for)
 
 DX = 0.01
 N = 12
@@ -54,8 +55,7 @@ def test_a_layer_slides_downhill_whichever_way_the_pan_tilts(roll, pitch):
     down = -o.up[:2] / np.hypot(o.up[0], o.up[1])
     before = float((h * (cells.x * down[0] + cells.y * down[1])).sum())
     v0 = h.sum()
-    moved = slide(h, o.b, cells, DX, 0.3, o.up, sc.material.tan_friction, 1 / 60,
-                  sc.material.tan_repose)
+    moved = slide(h, o.b, cells, DX, o.up, sc.material.tan_friction, 2, sc.material.tan_repose)
     after = float((h * (cells.x * down[0] + cells.y * down[1])).sum())
     assert moved > 0.0 and after > before                   # its centre went downhill
     assert h.sum() == pytest.approx(v0, rel=1e-12) and h.min() >= 0.0
@@ -70,11 +70,12 @@ def test_a_film_moves_on_whole_and_leaves_no_tail():
     o = tilted(sc, 0.0, 30.0)
     src = int(np.flatnonzero((cells.rows == N // 2) & (cells.cols == N // 2))[0])
     h = np.zeros(cells.n)
-    h[src] = 0.5 * FILM_HEIGHT
-    assert 0.5 * FILM_HEIGHT > SETTLE_TOLERANCE * dx
-    moved = slide(h, o.b, cells, dx, 0.01, o.up, sc.material.tan_friction, 1 / 60)
-    assert h[src] == 0.0 and moved == pytest.approx(0.5 * FILM_HEIGHT)
-    assert h.sum() == pytest.approx(0.5 * FILM_HEIGHT) and np.count_nonzero(h) == 1
+    film = 0.5 * FILM_HEIGHT
+    h[src] = film
+    assert film > SETTLE_TOLERANCE * dx
+    moved = slide(h, o.b, cells, dx, o.up, sc.material.tan_friction)
+    assert h[src] == 0.0 and moved == pytest.approx(film)
+    assert h.sum() == pytest.approx(film) and np.count_nonzero(h) == 1
 
 
 def test_past_the_angle_of_repose_material_runs_over_the_pile_in_front_and_stops_at_it():
@@ -90,12 +91,29 @@ def test_past_the_angle_of_repose_material_runs_over_the_pile_in_front_and_stops
     wall_cell = int(np.flatnonzero(row & (cells.cols == N - 1))[0])
     a = int(np.flatnonzero(row & (cells.cols == N - 2))[0])
     state.h[wall_cell], state.h[a] = 0.011, 0.010               # the one in front is thicker
-    slid = slide_stage(sc, state, 1 / 60)
+    state.slide_speed = MAX_SLIDE_SPEED
+    slid = slide_stage(sc, state, 1 / 20)                        # 2.5 cells: 5 substeps
     phi = state.h + state.orientation.b
     steepest = DX * sc.material.tan_repose
     assert slid > 0.0 and state.h[a] < 0.010
     assert phi[a] - phi[wall_cell] >= steepest * (1 - 1e-9)    # no overshoot
     assert state.h.sum() == pytest.approx(0.021, rel=1e-12)
+
+
+def test_behind_a_held_column_a_gentler_one_is_held_too():
+    """Tilted 25 degrees (past friction, below repose): the column at the low wall is held,
+    and so is the one behind it, however thin: sliding piles nothing up."""
+    sc = scene()
+    cells = sc.container.cells
+    state = SimState.initial(sc)
+    state.orientation = tilted(sc, 0.0, 25.0)
+    row = cells.rows == N // 2
+    wall_cell = int(np.flatnonzero(row & (cells.cols == N - 1))[0])
+    a = int(np.flatnonzero(row & (cells.cols == N - 2))[0])
+    state.h[wall_cell], state.h[a] = 0.002, 0.004
+    state.slide_speed = MAX_SLIDE_SPEED
+    assert slide_stage(sc, state, 1 / 20) == 0.0 and state.slide_jammed
+    assert (state.h[wall_cell], state.h[a]) == (0.002, 0.004)
 
 
 def test_the_volume_a_slide_reports_is_what_left_its_cells():
@@ -106,6 +124,98 @@ def test_the_volume_a_slide_reports_is_what_left_its_cells():
     src = int(np.flatnonzero((cells.rows == N // 2) & (cells.cols == N // 2))[0])
     h = np.zeros(cells.n)
     h[src] = 0.003
-    moved = slide(h, o.b, cells, DX, 0.05, o.up, sc.material.tan_friction, 1 / 60)
-    assert moved == pytest.approx(0.003 - h[src], rel=1e-12) and moved > 0.0
+    moved = slide(h, o.b, cells, DX, o.up, sc.material.tan_friction)
+    assert moved == pytest.approx(0.003 - h[src], rel=1e-12)
+    assert h[src] == pytest.approx(0.003 * (1 - SLIDE_COURANT), rel=1e-12)
     assert np.count_nonzero(h) == 3                             # itself, x and y neighbours
+
+
+def test_a_substep_covers_slide_courant_of_a_cell_along_the_axes():
+    sc = scene()
+    for roll, pitch, cells_per_dx in [(0.0, 30.0, 1.0), (30.0, 0.0, 1.0),
+                                      (-25.0, 25.0, None)]:
+        up = tilted(sc, roll, pitch).up
+        d = -up[:2] / np.hypot(up[0], up[1])
+        per_dx = cells_per_dx or abs(d[0]) + abs(d[1])
+        assert substeps_for(DX, DX, up) == pytest.approx(per_dx / SLIDE_COURANT, rel=1e-12)
+    assert substeps_for(1.0, DX, np.array([0.0, 0.0, 1.0])) == 0.0      # level: no slope
+
+
+def run_slide(frames, dt, roll=0.0, pitch=25.0, dx=0.005):
+    """Heights after ``frames`` frames of the slide stage alone from a block of rice."""
+    sc = scene(dx)
+    cells = sc.container.cells
+    state = SimState.initial(sc)
+    state.orientation = tilted(sc, roll, pitch)
+    state.h[(np.abs(cells.x + 2 * dx) < 3 * dx) & (np.abs(cells.y) < 3 * dx)] = 0.004
+    for _ in range(frames):
+        slide_stage(sc, state, dt)
+    return state
+
+
+@pytest.mark.parametrize("roll, pitch", [(0.0, 25.0), (20.0, 20.0)])
+def test_the_slide_does_not_depend_on_how_time_is_cut_into_frames(roll, pitch):
+    """The same 0.1 s in frames of 1/240, 1/60 and 1/20 s: the same heights and speed. (With
+    the Courant number of a substep set by the frame, the upwind shift smeared the block
+    more at one dt than at another.)"""
+    ref = run_slide(24, 1 / 240, roll, pitch)
+    for frames, dt in [(6, 1 / 60), (2, 1 / 20)]:
+        st = run_slide(frames, dt, roll, pitch)
+        assert np.allclose(st.h, ref.h, rtol=0.0, atol=1e-15)
+        assert st.slide_speed == pytest.approx(ref.slide_speed, rel=1e-12)
+    assert ref.slide_speed > 0.0 and not np.array_equal(ref.h, run_slide(0, 1 / 60).h)
+
+
+def test_a_jammed_layer_rests_until_something_changes():
+    """Against the low wall the slide jams: speed 0 and no more substeps, frame after frame,
+    until heights change (then it may slide again)."""
+    sc = scene()
+    cells = sc.container.cells
+    state = SimState.initial(sc)
+    state.orientation = tilted(sc, 0.0, 25.0)
+    state.h[:] = 0.003                                  # a layer over the whole bottom
+    for _ in range(600):                                # it packs against the wall and jams
+        slide_stage(sc, state, 1 / 60)
+        if state.slide_jammed:
+            break
+    assert state.slide_jammed and state.slide_speed == 0.0
+    assert state.h.sum() == pytest.approx(0.003 * cells.n, rel=1e-12)
+    frozen = state.h.copy()
+    slide_stage(sc, state, 1 / 60)
+    assert np.array_equal(state.h, frozen) and state.slide_speed == 0.0
+    low = cells.cols == cells.cols.max()
+    state.h[low] = 0.0                                  # the column at the wall taken away
+    state.slide_jammed = False                          # (the frame clears it: heights changed)
+    moved = sum(slide_stage(sc, state, 1 / 60) for _ in range(60))
+    assert moved > 0.0
+
+
+def potential_energy(h, b):
+    """sum of h (b + h / 2) (m^2 per cell area): the GIB's potential energy / (rho g dA)."""
+    return float((h * (b + 0.5 * h)).sum())
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), roll=st.floats(-60, 60), pitch=st.floats(-60, 60),
+       dt=st.sampled_from([1 / 240, 1 / 60, 1 / 10]), speed=st.floats(0.0, MAX_SLIDE_SPEED))
+def test_nothing_climbs_and_volume_is_kept(seed, roll, pitch, dt, speed):
+    """On random fields under any tilt: every frame keeps the volume, keeps heights >= 0,
+    never raises the highest surface point and never raises the potential energy (sliding
+    only lowers the GIB: a column pours only onto a surface below its own). A slide that
+    let a column pour onto a jammed one built towers (a 49 mm layer at 25 deg to 565 mm)."""
+    sc = scene(0.005)
+    cells = sc.container.cells
+    rng = np.random.default_rng(seed)
+    state = SimState.initial(sc)
+    state.orientation = tilted(sc, roll, pitch)
+    state.h[:] = np.where(rng.random(cells.n) < 0.7, rng.uniform(0.0, 0.02, cells.n), 0.0)
+    state.slide_speed = speed
+    b = state.orientation.b if state.orientation.b is not None else np.zeros(cells.n)
+    v0 = state.h.sum()
+    for _ in range(30):
+        phi_max, energy = (state.h + b)[state.h > 0].max(initial=-np.inf), potential_energy(
+            state.h, b)
+        slide_stage(sc, state, dt)
+        assert np.all(state.h >= 0.0) and abs(state.h.sum() - v0) <= 1e-12 * max(v0, 1e-300)
+        assert (state.h + b)[state.h > 0].max(initial=-np.inf) <= phi_max + 1e-12
+        assert potential_energy(state.h, b) <= energy + 1e-15

@@ -151,7 +151,7 @@ def test_node_diagnostics_warn_when_starved_and_come_back_to_ok(
     ns = '/diag_proc'
     name = ns + '/gib_simulator'
     argv = [script('gib_simulator'), '--ros-args', '-r', '__ns:=' + ns, '-p',
-            'resolution:=0.003', '-p', 'rate_hz:=1000.0', '-p', 'marker_rate_hz:=1.0']
+            'resolution:=0.0015', '-p', 'rate_hz:=1000.0', '-p', 'marker_rate_hz:=1.0']
     with Child(argv) as proc:
         node = rclpy.create_node('diag_client', namespace=ns, context=ros_context)
         executor.add_node(node)

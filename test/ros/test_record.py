@@ -137,7 +137,7 @@ def make_synthetic_session(path, delay_steps=0, duration=4.2, ns='/syn', rate_in
 def synthetic(tmp_path_factory):
     d = tmp_path_factory.mktemp('syn')
     out = {}
-    for delay in (0, 1, 2):
+    for delay in (0, 1, 30):
         out[delay] = d / ('delay%d.mcap' % delay)
         changes = make_synthetic_session(out[delay], delay)
     out['changes'] = changes
@@ -185,9 +185,13 @@ def test_check_finds_poses_the_node_took_a_step_late(synthetic):
 
 
 def test_check_fails_a_replay_that_goes_its_own_way(synthetic, tmp_path):
-    r = record.check_session(synthetic[2])      # two steps late: no attribution explains it
+    # a node 30 steps (0.5 s) behind its poses: no attribution explains it (l1 0.27). Two
+    # steps behind used to be enough; with the slide held by what holds it and the slide
+    # and the avalanche paced by their own clocks, such a replay ends within l1 0.011 of
+    # the recording, and 12 steps behind within 0.042, inside the tolerance (0.05).
+    r = record.check_session(synthetic[30])
     assert not r['ok'] and r['l1_max'] > record.CHECK_L1, r
-    p = subprocess.run([script('gib_replay'), '--check', str(synthetic[2])],
+    p = subprocess.run([script('gib_replay'), '--check', str(synthetic[30])],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 1 and json.loads(p.stdout)['ok'] is False
 

@@ -74,9 +74,13 @@ def default_sim():
 
 @pytest.fixture
 def layer_file(tmp_path, default_sim):
-    """A flat 1 cm layer over the default pan: at rest when level, slides when tilted."""
+    """A flat 1 cm layer over the -x half of the default pan: at rest when level, slides to +x
+    when tilted past the friction angle (a layer over the whole bottom is held by the wall
+    and does not slide)."""
     path = tmp_path / 'layer.npy'
-    np.save(path, np.where(default_sim.container.mask, 0.01, 0.0))
+    c = default_sim.container
+    x, _ = c.grid_xy()
+    np.save(path, np.where(c.mask & (x < c.centre[0]), 0.01, 0.0))
     return str(path)
 
 
@@ -103,7 +107,7 @@ def test_a_tilt_moves_the_material(ros_context, executor, spin_until, layer_file
     assert spin_until(executor, lambda: probe.fields)
     info = convert.grid_info_dict(node.simulator, 'container', 100.0)
     level = convert.image_to_heights(probe.fields[-1])
-    assert abs(centroid_x(level, info)) < 1e-6
+    assert centroid_x(level, info) < -0.03
     # Pitch 25 deg (past the friction angle) lowers the +x edge: the layer slides to +x.
     q = quaternion_from_tilt(0.0, 25.0)
     assert spin_until(executor, lambda: (probe.send(q) or True) and node.gravity[0] > 0.4)
@@ -112,7 +116,7 @@ def test_a_tilt_moves_the_material(ros_context, executor, spin_until, layer_file
     n = len(probe.fields)
     assert spin_until(executor, lambda: len(probe.fields) > n)
     tilted = convert.image_to_heights(probe.fields[-1])
-    assert centroid_x(tilted, info) > 0.01
+    assert centroid_x(tilted, info) > centroid_x(level, info) + 0.01
     assert not np.allclose(np.nan_to_num(tilted), np.nan_to_num(level))
 
 
