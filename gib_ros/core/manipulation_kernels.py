@@ -29,12 +29,12 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     the substep began (what flows in moves on in the next one). Where the surface
     phi = h + b falls to the neighbour by more than the friction drop, the column passes
     ``courant`` of itself (a film under ``film_height`` its ``weight`` share whole) if the
-    column in front moved on all of its own share or was empty; behind one held in front
-    (by a wall, the tool, or what they hold) it is held too: a layer slides until the wall
-    or material holds it, and sliding never piles anything up (so nothing climbs). A face
-    steeper than ``steepest`` runs down half its excess (at most the column's share): the
-    only way material gets onto a held pile here (the avalanche stage does the rest). What
-    is below ``negligible`` stops. Stops early once a substep moves nothing. Returns (moved
+    column in front moved on all of its own share or was empty; onto one held in front (by
+    a wall, the tool, or what they hold) no more than levels the two, so a layer packs
+    against what holds it to an even thickness and no column grows thicker than what feeds
+    it (nothing climbs: the bottom falls towards the held one). A face steeper than
+    ``steepest`` runs down half its excess (at most the column's share). What is below
+    ``negligible`` stops. Stops early once a substep moves nothing. Returns (moved
     height summed over cells and substeps (m), whether any height changed)."""
     n_axes = 2 if axis1 >= 0 else 1
     if axis0 < 0:
@@ -77,8 +77,8 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                 drop = phi_i - (h[k] + b[k])
                 if drop > threshold[a]:          # the surface falls faster than friction
                     q = weight[a] * hi if film else courant[a] * hi
-                    if not free[k]:              # the one in front is held: so is this one
-                        q = 0.0
+                    if not free[k]:              # the one in front is held: no more than
+                        q = min(q, max(0.0, 0.5 * (hi - h[k])) * courant[a] / total)  # levels
                 if drop > steepest[a]:           # steeper than repose: runs down over it
                     q = max(q, min(courant[a] * hi, 0.5 * (drop - steepest[a])))
                 if q < negligible:

@@ -100,20 +100,26 @@ def test_past_the_angle_of_repose_material_runs_over_the_pile_in_front_and_stops
     assert state.h.sum() == pytest.approx(0.021, rel=1e-12)
 
 
-def test_behind_a_held_column_a_gentler_one_is_held_too():
-    """Tilted 25 degrees (past friction, below repose): the column at the low wall is held,
-    and so is the one behind it, however thin: sliding piles nothing up."""
+def test_onto_a_held_column_a_column_pours_no_more_than_levels_the_two():
+    """Tilted 25 degrees (past friction, below repose), the column at the low wall held: a
+    thinner one behind it stays, a thicker one pours no more than levels the two (in
+    half-steps), so nothing packs up thicker than what feeds it."""
     sc = scene()
     cells = sc.container.cells
-    state = SimState.initial(sc)
-    state.orientation = tilted(sc, 0.0, 25.0)
     row = cells.rows == N // 2
     wall_cell = int(np.flatnonzero(row & (cells.cols == N - 1))[0])
     a = int(np.flatnonzero(row & (cells.cols == N - 2))[0])
-    state.h[wall_cell], state.h[a] = 0.002, 0.004
-    state.slide_speed = MAX_SLIDE_SPEED
-    assert slide_stage(sc, state, 1 / 20) == 0.0 and state.slide_jammed
-    assert (state.h[wall_cell], state.h[a]) == (0.002, 0.004)
+    for held, behind in [(0.004, 0.002), (0.002, 0.004)]:
+        state = SimState.initial(sc)
+        state.orientation = tilted(sc, 0.0, 25.0)
+        state.h[wall_cell], state.h[a] = held, behind
+        state.slide_speed = MAX_SLIDE_SPEED
+        slide_stage(sc, state, 1 / 20)
+        if behind <= held:
+            assert (state.h[wall_cell], state.h[a]) == (held, behind) and state.slide_jammed
+        else:
+            assert held < state.h[wall_cell] <= state.h[a] < behind
+        assert state.h.sum() == pytest.approx(held + behind, rel=1e-12)
 
 
 def test_the_volume_a_slide_reports_is_what_left_its_cells():

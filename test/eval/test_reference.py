@@ -161,24 +161,21 @@ def _model_settled(model, name, dx):
     return np.array(sim.heights), sim.container
 
 
-def test_reference_converges_faster_than_either_model_under_a_held_tilt():
+def test_reference_and_both_models_converge_under_a_held_tilt():
     """Issue 4: halving the cell size (26 mm -> 13 mm) changes the reference's settled shape
-    (L1 / volume, the fine result remapped onto the coarse grid) by less than it changes
-    either model's, on the pile tilted by 25 deg and held (no analytic shape there); the
-    TS model's by less than a fifth (0.12; 0.46 with the slide that let a column pour onto a
-    jammed one and took its Courant number from the frame; the conventional model's went
-    from 0.33 to 0.29).
+    (L1 / volume, the fine result remapped onto the coarse grid) by less than a tenth, on the
+    pile tilted by 25 deg and held (no analytic shape there), and either model's by less
+    than a fifth: 0.08 for the TS model and 0.17 for the conventional one, against 0.46 and
+    0.33 with the slide that let a column pour onto a jammed one and took its Courant number
+    from the frame (the reference: 0.09).
     On a level skillet the TS model lays a cone whose shape hardly depends on dx, so there
     the analytic cone, not the relaxation, is the yardstick (gib_ros.bench.accuracy)."""
     from gib_ros.bench.accuracy import reference_run
     dx = 0.026
     coarse, fine = reference_run("tilt_held", dx), reference_run("tilt_held", dx / 2)
     assert coarse[4] and fine[4]
-    ref_change = shape_error(coarse[0], coarse[1], fine[0], fine[1])
-    changes = {}
+    assert shape_error(coarse[0], coarse[1], fine[0], fine[1]) < 0.1
     for model in ("ts", "local"):
         hc, cc = _model_settled(model, "tilt_held", dx)
         hf, cf = _model_settled(model, "tilt_held", dx / 2)
-        changes[model] = shape_error(hc, cc, hf, cf)
-        assert ref_change < changes[model], model
-    assert changes["ts"] < 0.2
+        assert shape_error(hc, cc, hf, cf) < 0.2, model
