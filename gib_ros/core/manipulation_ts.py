@@ -7,18 +7,23 @@ force" and that a GIB in a tilted container slides to the lower part (Fig. 2). O
 * The GIB is one object with one sliding speed ``v`` (m/s) down the bottom's slope. Past
   the bottom-friction angle mu it accelerates, ``dv/dt = g (sin a - cos a tan mu)``; below
   it, friction brakes it to rest. (Coulomb friction on an incline, a = tilt.)
-* The TS of one frame is the change a conservative upwind shift of the height field by
-  ``v dt`` makes: material leaves every cell downhill, so the TS has a negative lobe uphill
-  and a positive lobe downhill and adds up to zero volume (Fig. 2-2).
-* A face passes material only where the column is not leaning on the one in front of it:
-  the downhill neighbour is no thicker (``h_B <= h_A``) and the surface potential
-  ``phi = h + b`` (see :mod:`gib_ros.core.gravity`) still falls towards it by more than the
-  friction slope (``phi_A - phi_B > dx tan(mu) |d|``). An evenly covered bottom slides;
-  material that has piled up against the low wall jams, and the pile grows back uphill,
-  its surface free to keep any slope up to the angle of repose (the collapse models see to
-  that), so a moderately tilted skillet holds its rice as a real one does. A held tilt
-  reaches a state in which nothing moves, which the simulator detects and then skips.
-  A column pours into a jammed one at most what levels the two, so nothing overshoots.
+* The TS is the change a conservative upwind shift of the height field by the distance
+  slid makes: material leaves every cell downhill, so the TS has a negative lobe uphill
+  and a positive lobe downhill and adds up to zero volume (Fig. 2-2). It runs in substeps
+  of a fixed Courant number (SLIDE_COURANT) on a clock of its own (the distance slid is
+  carried from frame to frame), so it is the same at every dt (:func:`slide_stage`).
+* A substep visits the cells downhill first, so a column knows whether the one in front
+  of it moved on. A face passes material where the surface potential ``phi = h + b``
+  (see :mod:`gib_ros.core.gravity`) falls towards the neighbour by more than the friction
+  slope (``phi_A - phi_B > dx tan(mu) |d|``) and the neighbour moved on or was empty; onto
+  a neighbour that is held (by the wall, the tool, or what they hold) a column pours at
+  most what levels the two, so a layer packs against the low wall to an even thickness,
+  nothing grows thicker than what feeds it and nothing climbs. A layer over the whole
+  bottom is held by the wall; a heap slides until it meets the wall and packs against it,
+  its surface free to keep any slope up to the angle of repose (the collapse models and
+  the avalanche see to that), so a moderately tilted skillet holds its rice as a real one
+  does. A held tilt reaches a state in which nothing moves, which the simulator detects
+  and then skips.
 * Where the surface falls downhill more steeply than the angle of repose, material runs
   down over the pile in front whether it leans on it or not (half the excess slope a
   substep): tipped past the angle of repose, a skillet empties over its low rim.
