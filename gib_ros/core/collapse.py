@@ -78,7 +78,9 @@ class FrameContext:
     ``b_slope``: |grad b| = tan(tilt); ``tan_repose``: tan(angle of repose);
     ``cell_area``: dx^2 (m^2); ``dt``: the frame's time step (s); ``blocked``: bool cell
     vector of the cells the tool holds (:mod:`gib_ros.core.tool`), or None: a model moves
-    nothing into or out of them.
+    nothing into or out of them; ``backed``: an avalanche stage follows in the frame (it
+    takes any face left steeper than repose), so a model may leave a pile it could only
+    reshape by lifting material.
     """
 
     b: np.ndarray | None
@@ -87,6 +89,7 @@ class FrameContext:
     cell_area: float
     dt: float
     blocked: np.ndarray | None = None
+    backed: bool = False
 
 
 @dataclass

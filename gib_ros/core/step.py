@@ -66,8 +66,9 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     search, a pour at the rim) then happens as often per second at any dt, and the state
     after a given time is the same whether it came in frames of 1/240 s or 1/5 s (with a
     pass a frame, the collapse search ran four times as often per simulated second at
-    1/240 s as at 1/60 s). A frame too short for a pass changes nothing; ``moved`` is then True
-    unless the state is settled (the GIB may be in motion). The slide's and the
+    1/240 s as at 1/60 s). In a frame too short for a pass only the tool moves (to its
+    new pose, pushing what is in its way); ``moved`` is then True unless the state is
+    settled (the GIB may be in motion). The slide's and the
     avalanche's substeps keep their own time inside the passes too. The paper's models on
     their own (avalanche off) take one pass a frame of dt, as the paper does."""
     g, dt = frame_inputs(gravity, dt, orientation)
@@ -89,8 +90,8 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
         n = int(state.pending_s / SUBFRAME_S + 1e-9)
         state.pending_s = max(0.0, state.pending_s - n * SUBFRAME_S)
         length = SUBFRAME_S
-        if n == 0:                                   # no whole pass yet: nothing changes
-            return StepResult(moved=True, volume=state.volume(container))
+        if n == 0:                                   # no whole pass yet: only the tool moves
+            return _tool_only(scene, state)
     if n == 1:                                       # the usual frame: one pass, one result
         total = _subframe(scene, state, length)
     else:
@@ -130,7 +131,8 @@ def _subframe(scene, state, dt: float) -> StepResult:
     o = state.orientation
     collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
         b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
-        cell_area=container.cell_area, dt=dt, blocked=blocked), state.collapse)
+        cell_area=container.cell_area, dt=dt, blocked=blocked,
+        backed=scene.avalanche is not None), state.collapse)
     busy = collapse.busy_area
     if blocked is not None:
         busy = blocked if busy is None else (busy | blocked)
@@ -161,6 +163,24 @@ def _subframe(scene, state, dt: float) -> StepResult:
                       slid_volume=slid, collapsed_volume=collapse.moved,
                       avalanche_volume=avalanche, pushed_volume=tool.moved,
                       swept_cells=tool.swept_cells)
+
+
+def _tool_only(scene, state) -> StepResult:
+    """A frame too short for a pass of the stages: the tool, an input like gravity, still
+    goes to its new pose and pushes what is in its way (its cells are then the pose's);
+    nothing else moves until the pass. ``moved`` is True: the state is not settled."""
+    ts = state.tool
+    if ts is None or ts.pose == ts.at:
+        return StepResult(moved=True, volume=state.volume(scene.container))
+    state.slide_jammed = False                   # the tool moves: what jammed may slide
+    tool = tool_stage(scene, state)
+    events = [] if tool.event is None else [tool.event]
+    if tool.spilled > 0.0:
+        events.append(SpillEvent(volume=tool.spilled, total_spilled=state.spilled,
+                                 model=scene.collapse_model))
+    return StepResult(events=events, spilled_volume=tool.spilled, moved=True,
+                      pushed_volume=tool.moved, swept_cells=tool.swept_cells,
+                      volume=state.volume(scene.container))
 
 
 def _tip_out(scene, state) -> StepResult:

@@ -56,10 +56,13 @@ Every application keeps the volume exact and heights >= 0: the negative part of 
 TS is limited to the material present, the positive part scaled to what was taken. On a
 level container a TS that would raise the potential energy at any of its frames is not
 applied (:meth:`TSCollapse.lowers_energy`): there a collapse only carries material
-downhill. In a tilted container the check is not made: the cone of repose around P is
-symmetric in phi, so it also puts material on P's uphill side, slightly raising it at
-times; refusing those would leave most collapses under tilt undone (we measured 95% of
-them refused). A known limit of the cone reading under tilt.
+downhill. In a tilted container the cone of repose around P is symmetric in phi, so it
+also puts material on P's uphill side, slightly raising it at times. With an avalanche
+stage behind it (``FrameContext.backed``, the default model) such a TS is refused too,
+and the avalanche takes the pile down: applied, it and the slide could undo each other
+for ever (a column held at 25 deg repeated the same two moves every frame for 20 s). The
+paper's model on its own applies it, since refusing would leave most collapses under tilt
+undone (we measured 95% of them refused): a known limit of the cone reading under tilt.
 
 Detection is skipped in a frame where no cell falls to an 8-neighbour more steeply than
 ``tan(theta) / OCTILE_FACTOR``: then every grid path from an apex falls at most
@@ -383,7 +386,7 @@ class TSCollapse:
         phi = h if b is None else h + b
         blocked = frame.blocked               # the tool's cells: no collapse reaches into them
         events = self._start_collapses(h, phi, b, frame.b_slope, tan_repose, frame.dt, state,
-                                       blocked)
+                                       blocked, frame.backed)
         if not state.active:
             return CollapseOutput(events=events)
         if b is None:
@@ -418,7 +421,7 @@ class TSCollapse:
         return max(1, int(round(self.steps / (REFERENCE_RATE_HZ * dt))))
 
     def _start_collapses(self, h, phi, b, b_slope, tan_repose, dt, state,
-                         blocked=None) -> list:
+                         blocked=None, backed=False) -> list:
         """§III.C-E in one frame: find, reduce and judge the candidates; every unstable area
         that does not overlap a collapse in progress (or the tool's cells, ``blocked``)
         gets its TS (§III.B) added to ``state``. Returns the events of the collapses
@@ -480,7 +483,7 @@ class TSCollapse:
                     delta = self.cone_surface(cells, dist, h, b, area, tan_repose, keep=stable)
                     if delta is None:
                         continue
-                if b is None and not self.lowers_energy(h, b, delta, cells):
+                if (b is None or backed) and not self.lowers_energy(h, b, delta, cells):
                     continue             # it would lift material: no collapse here
                 state.active.append(_ActiveCollapse(cells, delta / frames, frames, area))
                 busy = area.copy() if busy is None else (busy | area)

@@ -12,7 +12,7 @@ from gib_ros.core import CollapseEvent, Scene, SimState, step
 from gib_ros.core.collapse import FrameContext
 from gib_ros.core.gravity import quaternion_from_tilt
 from gib_ros.core import ts_search
-from gib_ros.core.ts_collapse import OCTILE_FACTOR, TSState, _ActiveCollapse
+from gib_ros.core.ts_collapse import OCTILE_FACTOR, TSCollapse, TSState, _ActiveCollapse
 
 DX = 0.005
 N = 40                                    # cells across the square
@@ -200,3 +200,32 @@ def test_no_collapse_starts_on_a_bottom_steeper_than_repose():
     repose = Scene.from_dict({}).material.angle_of_repose_deg
     assert events_at(repose + 2.0) == []
     assert events_at(repose - 15.0) != []
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), tilt=st.floats(5.0, 35.0), azimuth=st.floats(0.0, 360.0))
+def test_backed_by_the_avalanche_no_collapse_under_tilt_lifts_material(seed, tilt, azimuth):
+    """With an avalanche stage behind it (``FrameContext.backed``, the default model) every
+    collapse the TS starts under a tilt lowers the potential energy in each of its parts;
+    one that would lift material is left to the avalanche (applied, it and the slide undid
+    each other for ever). On its own (not backed) the TS keeps the paper's reading."""
+    from gib_ros.core.gravity import gravity_from_quaternion, orient
+    rng = np.random.default_rng(seed)
+    grid = np.zeros((N, N))
+    for _ in range(3):
+        r, c = rng.integers(4, N - 4, size=2)
+        grid[r - 2:r + 3, c - 2:c + 3] += rng.uniform(0.005, 0.04)
+    grid += rng.uniform(0.0, 0.004, grid.shape)
+    scene = square_scene(grid)
+    ts = scene.collapse
+    o = orient(gravity_from_quaternion(quaternion_from_tilt(
+        tilt * np.sin(np.radians(azimuth)), tilt * np.cos(np.radians(azimuth)))),
+        scene.container.cells)
+    h = scene.container.cells.gather(np.asarray(scene.initial, dtype=float))
+    state = TSState()
+    ts.step(h.copy(), FrameContext(b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
+                                   cell_area=scene.container.cell_area, dt=1 / 60,
+                                   backed=True), state)
+    for c in state.active:
+        total = c.per_frame * (c.remaining + 1)
+        assert TSCollapse.lowers_energy(h, o.b, total, c.cells)
