@@ -228,7 +228,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
            snap, record, clock, dt, dx, speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: whole substeps until the next one does not fit in the time
     carried in (``clock[0]``) plus dt, or every cell sleeps; the time left over is carried
-    out in ``clock[0]`` (0 once nothing can flow).
+    out in ``clock[0]``, and ``clock[1]`` is 1 when a substep waits for it. Cells held
+    only by blocked ones keep their time too, up to the longest substep there can be, so
+    that when the block lifts the next substep is not starved (a collapse restarting on
+    the same cells every pass held a pile at 57 deg for ever); once nothing can flow it is
+    0.
 
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
     ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). ``brim`` (n,):
@@ -461,7 +465,17 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
             break
         nsub += 1
         t += tau
-    clock[0] = max(0.0, avail - t) if waiting else 0.0
+    if waiting:
+        clock[0] = max(0.0, avail - t)
+    elif count > 0:                    # held by blocked cells: keep up to one substep's time
+        low = thr[0]                   # a donor's drop is at least its threshold, so no
+        for o in range(1, 8):          # substep is longer than at the lowest one
+            low = min(low, thr[o])
+        longest = courant * dx / (speed_coeff * math.sqrt(g * low)) if low > 0.0 else math.inf
+        clock[0] = min(max(0.0, avail - t), longest)
+    else:
+        clock[0] = 0.0
+    clock[1] = 1.0 if waiting else 0.0
     state[0] = cur
     state[1] = count
     state[2] = epoch
@@ -546,7 +560,7 @@ class AvalancheState:
         self.tipped = False
         self.gravity = None
         self.source = None                # the Orientation b and thr were computed for
-        self.clock = np.zeros(1)          # s carried to the next frame (see :attr:`waiting`)
+        self.clock = np.zeros(2)          # s carried to the next frame, a substep waits (1/0)
 
     def copy(self) -> "AvalancheState":
         """An independent copy."""
@@ -569,7 +583,7 @@ class AvalancheState:
     def waiting(self) -> bool:
         """True when material flows but its next substep did not fit in the last frame: the
         time left over is carried to the next frame."""
-        return self.clock[0] > 0.0
+        return self.clock[1] > 0.0
 
 
 class Avalanche:
@@ -798,7 +812,7 @@ class Avalanche:
         st.snap_valid = True
         st.counters[1] = 0
         st.counters[2] += 1                     # a new epoch: no cell is on the list
-        st.clock[0] = 0.0
+        st.clock[:] = 0.0
         if st.tipped:
             return 0
         self._wake_unstable(h, st)

@@ -484,6 +484,21 @@ def test_a_cell_full_to_the_brim_pours_what_flows_into_it():
     assert abs(h2.sum() - v0) <= 1e-12 * v0 and h2.sum() > kept.sum()
 
 
+def test_a_pile_held_by_a_block_moves_in_the_first_frame_after_it_lifts():
+    """Cells waiting on blocked ones keep their time (up to one substep), so the frame in
+    which the block lifts runs a substep even where a substep is longer than a frame (a
+    collapse that restarted on the same cells every pass starved the avalanche for ever)."""
+    cont = square(10)                                     # 1 cm cells: substeps ~ 28 ms
+    cells = cont.cells
+    h = np.where(cells.cols < 5, 0.03, 0.0)
+    av = Avalanche(cont, TAN)
+    blocked = cells.cols >= 4
+    for _ in range(10):
+        assert av.step(h, 1 / 60, blocked=blocked) == 0.0
+    assert not av.state.waiting
+    assert av.step(h, 1 / 60) > 0.0 and av.substeps >= 1
+
+
 def test_tolerance_is_the_documented_fraction_of_dx():
     av = Avalanche(square(10), TAN)
     assert av.tolerance == SETTLE_TOLERANCE * av.dx
