@@ -251,6 +251,9 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
             count += 1
         return count
 
+    def substep_s(height):               # a substep's length (s) at the speed of height
+        return courant * dx / (speed_coeff * math.sqrt(g * height))
+
     def clear(i):                        # reset cell i's per-substep state
         keep[i] = 0
         changed[i] = 0
@@ -362,8 +365,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
             if hup[i] > hmax:
                 hmax = hup[i]
         if hmax > 0.0:                             # else nothing can flow
-            vmax = speed_coeff * math.sqrt(g * hmax)
-            tau = courant * dx / vmax
+            tau = substep_s(hmax)
             if tau > (avail - t) * (1.0 + 1e-12):  # it does not fit: it waits for the next
                 waiting = True                     # frame (the list stays as it is; only
                 break                              # scratch was written)
@@ -471,7 +473,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
         low = thr[0]                   # a donor's drop is at least its threshold, so no
         for o in range(1, 8):          # substep is longer than at the lowest one
             low = min(low, thr[o])
-        longest = courant * dx / (speed_coeff * math.sqrt(g * low)) if low > 0.0 else math.inf
+        longest = substep_s(low) if low > 0.0 else math.inf
         clock[0] = min(max(0.0, avail - t), longest)
     else:
         clock[0] = 0.0
@@ -643,7 +645,6 @@ class Avalanche:
         self._brim = np.full(n, math.inf)       # the height a cell pours out above (m)
         if pours_at_rim:
             self._brim[cells.rim] = float(container.wall_height)
-        self.pours_at_rim = bool(pours_at_rim)
         self._record = np.zeros((1, 8))
         self._no_indices = np.zeros(0, dtype=np.int64)
         self.substeps = 0

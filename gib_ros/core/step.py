@@ -122,10 +122,7 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
 def _subframe(scene, state, dt: float) -> StepResult:
     """The tool stage and stages 2 to 6 over ``dt`` seconds."""
     container = scene.container
-    ts = state.tool
-    if ts is not None and ts.pose != ts.at:      # the tool moves: what jammed may slide
-        state.slide_jammed = False
-    tool = tool_stage(scene, state)                                              # tool
+    tool = _move_tool(scene, state)                                              # tool
     blocked = tool.blocked
     slid = slide_stage(scene, state, dt, blocked)                                # 2. slide
     o = state.orientation
@@ -165,6 +162,14 @@ def _subframe(scene, state, dt: float) -> StepResult:
                       swept_cells=tool.swept_cells)
 
 
+def _move_tool(scene, state):
+    """The tool stage; a tool that moves frees what the slide had found jammed."""
+    ts = state.tool
+    if ts is not None and ts.pose != ts.at:
+        state.slide_jammed = False
+    return tool_stage(scene, state)
+
+
 def _tool_only(scene, state) -> StepResult:
     """A frame too short for a pass of the stages: the tool, an input like gravity, still
     goes to its new pose and pushes what is in its way (its cells are then the pose's);
@@ -172,8 +177,7 @@ def _tool_only(scene, state) -> StepResult:
     ts = state.tool
     if ts is None or ts.pose == ts.at:
         return StepResult(moved=True, volume=state.volume(scene.container))
-    state.slide_jammed = False                   # the tool moves: what jammed may slide
-    tool = tool_stage(scene, state)
+    tool = _move_tool(scene, state)
     events = [] if tool.event is None else [tool.event]
     if tool.spilled > 0.0:
         events.append(SpillEvent(volume=tool.spilled, total_spilled=state.spilled,
