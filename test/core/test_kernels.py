@@ -7,8 +7,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_tilt
 from gib_ros.core import ts_search
-from gib_ros.core.avalanche import (WAKE_CHANGED, WAKE_CHANGED_OR_UNSTABLE, WAKE_UNSTABLE,
-                                    Avalanche, SETTLE_TOLERANCE, _wake_cells)
+from gib_ros.core.avalanche import (_OPPOSITE, WAKE_CHANGED, WAKE_CHANGED_OR_UNSTABLE,
+                                    WAKE_UNSTABLE, Avalanche, SETTLE_TOLERANCE, _wake_cells)
 from gib_ros.core.container import Container, regular_polygon
 from gib_ros.core.gravity import orient
 
@@ -143,11 +143,17 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
 
 @SETTINGS
 @given(st.integers(0, 2**31 - 1), st.floats(0.0, 50.0), st.floats(0.0, 1.0))
-def test_the_one_pass_wake_wakes_the_changed_and_the_unstable_cells(seed, tilt, changed_share):
-    """WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes, with their 8
-    neighbours, exactly the cells whose height differs from what the stage left and the cells
-    holding material with a pair over threshold (computed here with numpy), as the two
-    passes it replaces do, and leaves the same remembered heights."""
+def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt, changed_share):
+    """With their 8 neighbours (computed here with numpy):
+
+    * WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes exactly the donors,
+      the cells holding material with a pair over threshold;
+    * WAKE_CHANGED (heights written under the same gravity) wakes exactly the cells whose
+      height differs from what the stage left and that are in a pair over threshold either
+      way: so the donor of every such pair wakes, and a change that sets nothing moving
+      wakes nothing;
+
+    both leave the new heights remembered."""
     c = _pan(20)
     n = c.cells.n
     rng = np.random.default_rng(seed)
@@ -158,28 +164,37 @@ def test_the_one_pass_wake_wakes_the_changed_and_the_unstable_cells(seed, tilt, 
     nb = av._nb
     ref = av.new_state(g)
     phi = h + ref.b
-    excess = phi[:, None] - phi[nb] - ref.thr[None, :]
-    unstable = (h > 0.0) & (excess > av.tolerance).any(axis=1)
-    seeds = np.flatnonzero((h != snap) | unstable)
-    expected = set(seeds.tolist()) | set(nb[seeds].ravel().tolist())
+    over = ((phi[:, None] - phi[nb] - ref.thr[None, :] > av.tolerance)
+            & (h[:, None] > 0.0))                  # (donor i, offset o) over threshold
+    donors = over.any(axis=1)
+    touches = donors | np.zeros(n, bool)
+    for o in range(8):                             # i receives over threshold from nb[i, o]
+        np.logical_or.at(touches, nb[over[:, o], o], True)
+    changed = h != snap
 
-    def woken(modes):
+    def with_neighbours(seeds):
+        seeds = np.flatnonzero(seeds)
+        return set(seeds.tolist()) | set(nb[seeds].ravel().tolist())
+
+    def woken(mode):
         st_ = av.new_state(g)
         st_.snap[...] = snap
         st_.snap_valid = True
         st_.counters[1] = 0                           # nothing awake, a new epoch
         st_.counters[2] += 1
-        for mode in modes:
-            _wake_cells(mode, av._no_indices, h, st_.snap, st_.b, nb, st_.thr, av.tolerance,
-                        st_.mark, st_.lists, st_.counters)
+        _wake_cells(mode, av._no_indices, h, st_.snap, st_.b, nb, _OPPOSITE, st_.thr,
+                    av.tolerance, st_.mark, st_.lists, st_.counters)
         awake = st_.lists[st_.counters[0], :st_.counters[1]]
         assert np.unique(awake).size == awake.size    # each cell once
-        return set(awake.tolist()), st_.snap.copy()
+        assert np.array_equal(st_.snap, h)
+        return set(awake.tolist())
 
-    one, snap_one = woken([WAKE_CHANGED_OR_UNSTABLE])
-    two, snap_two = woken([WAKE_UNSTABLE, WAKE_CHANGED])
-    assert one == expected == two
-    assert np.array_equal(snap_one, h) and np.array_equal(snap_two, h)
+    assert woken(WAKE_CHANGED_OR_UNSTABLE) == with_neighbours(donors) == woken(WAKE_UNSTABLE)
+    on_changed = woken(WAKE_CHANGED)
+    assert on_changed == with_neighbours(changed & touches)
+    pairs = np.argwhere(over)
+    must = {int(i) for i, o in pairs if changed[i] or changed[nb[i, o]]}
+    assert must <= on_changed
 
 
 @SETTINGS
