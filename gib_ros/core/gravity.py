@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .compiled import njit
 from .validate import gravity_vector, orientation_quaternion
 
 #: Standard gravity (m/s^2), the one g of the project.
@@ -95,11 +96,12 @@ def orient(g, cells) -> Orientation:
     tipped = b is None
     b_slope = 0.0
     if b is not None:
-        sin_a = math.hypot(up[0], up[1])
+        ux, uy, uz = up.tolist()
+        sin_a = math.hypot(ux, uy)
         if sin_a < 1e-12:
             b = None                      # level: phi = h, skip the additions
         else:
-            b_slope = sin_a / up[2]
+            b_slope = sin_a / uz
             b.setflags(write=False)
     return Orientation(gravity=g, up=up, b=b, b_slope=b_slope, tipped=tipped)
 
@@ -135,19 +137,48 @@ def cell_bottom(g, cells):
     """b (m) of the container's cells (:class:`gib_ros.core.container.CellVectors`, whose
     coordinates relative to the container centre it reads) for unit gravity ``g``; None if
     tipped over: :func:`bottom_elevation` without a subtraction a frame."""
-    return _tilted_plane(g, cells.xc, cells.yc)
+    up = _up_unless_tipped(g)
+    if up is None:
+        return None
+    out = np.empty(cells.n)                   # the cells' own vectors: contiguous float64
+    _plane(up[0], up[1], up[2], cells.xc, cells.yc, out)
+    return out
 
 
 _COS_TIPPED_OVER = math.cos(math.radians(TIPPED_OVER_DEG))
 
 
+def _up_unless_tipped(g):
+    """(u_x, u_y, u_z) floats of u = -g for unit gravity ``g``; None if tipped over."""
+    gx, gy, gz = (g.tolist() if isinstance(g, np.ndarray) else map(float, g))
+    if -gz <= _COS_TIPPED_OVER:
+        return None
+    return -gx, -gy, -gz
+
+
 def _tilted_plane(g, xc, yc):
     """b = (u_x xc + u_y yc) / u_z for unit gravity ``g`` (u = -g) at coordinates ``xc``,
-    ``yc`` (m) relative to the container centre; None if tipped over."""
-    ux, uy, uz = -float(g[0]), -float(g[1]), -float(g[2])
-    if uz <= _COS_TIPPED_OVER:
+    ``yc`` (m, arrays that broadcast together) relative to the container centre; None if
+    tipped over."""
+    up = _up_unless_tipped(g)
+    if up is None:
         return None
-    return (ux * xc + uy * yc) / uz
+    xc, yc = np.broadcast_arrays(np.asarray(xc, dtype=np.float64),
+                                 np.asarray(yc, dtype=np.float64))
+    shape = xc.shape
+    out = np.empty(xc.size)
+    _plane(up[0], up[1], up[2], np.ascontiguousarray(xc).reshape(-1),
+           np.ascontiguousarray(yc).reshape(-1), out)
+    return out.reshape(shape)
+
+
+@njit
+def _plane(ux, uy, uz, xc, yc, out):
+    """``out`` = (ux xc + uy yc) / uz for two coordinate vectors (m): the orient stage's one
+    loop over the cells (the result is filled in, not returned: boxing a returned array
+    costs more than this loop on a small pan)."""
+    for i in range(xc.size):
+        out[i] = (ux * xc[i] + uy * yc[i]) / uz
 
 
 # --- Tilt input (the Wiimote/stdin bridge): robust directions, the tilt limit, a yaw-free

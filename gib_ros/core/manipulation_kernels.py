@@ -55,9 +55,9 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
         return k
 
     n = h.size
-    before = h.copy()
     free = np.ones(n, dtype=np.bool_)    # moved on all of its share this substep (or empty)
     moved = 0.0
+    changed = False                      # a height changed (a flux may round to nothing)
     for _ in range(n_sub):
         sub = 0.0
         for p in range(n):
@@ -84,20 +84,18 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                 if q < negligible:
                     q = 0.0
                 if q > 0.0:
-                    h[k] += q
+                    hk = h[k] + q
+                    changed = changed or hk != h[k]
+                    h[k] = hk
                     out += q
             share = hi if film else total * hi
             free[i] = out >= share * (1.0 - 1e-12)
             if out > 0.0:
                 h[i] = max(0.0, hi - out)    # rounding only: out never exceeds hi
+                changed = changed or h[i] != hi
                 sub += out
         moved += sub
         if sub == 0.0:
-            break
-    changed = False
-    for i in range(n):
-        if h[i] != before[i]:
-            changed = True
             break
     return moved, changed
 

@@ -55,10 +55,16 @@ SLIDE_COURANT = 0.5
 FILM_HEIGHT = 1e-5
 
 
+def _xyz(up) -> tuple:
+    """The 3 components of ``up`` as Python floats (their arithmetic is several times
+    faster than numpy scalars', and these run every frame)."""
+    return tuple(up.tolist()) if isinstance(up, np.ndarray) else tuple(map(float, up))
+
+
 def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> float:
     """New sliding speed (m/s, >= 0) after ``dt`` s under Coulomb friction on the tilt."""
-    sin_a = math.hypot(up[0], up[1])
-    cos_a = up[2]
+    ux, uy, cos_a = _xyz(up)
+    sin_a = math.hypot(ux, uy)
     a = STANDARD_GRAVITY * (sin_a - cos_a * tan_friction)
     if a > 0.0:
         return min(MAX_SLIDE_SPEED, v + a * dt)
@@ -116,10 +122,11 @@ def substeps_for(distance: float, dx: float, up) -> float:
     unit ``up``: a substep moves SLIDE_COURANT of a column one cell along the axes, split
     between them as the downhill direction d is, so it covers
     SLIDE_COURANT dx / (|d_x| + |d_y|) m."""
-    sin_a = math.hypot(up[0], up[1])
+    ux, uy, _ = _xyz(up)
+    sin_a = math.hypot(ux, uy)
     if sin_a < 1e-12:
         return 0.0
-    return distance * (abs(up[0]) + abs(up[1])) / (sin_a * dx * SLIDE_COURANT)
+    return distance * (abs(ux) + abs(uy)) / (sin_a * dx * SLIDE_COURANT)
 
 
 def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
@@ -159,10 +166,11 @@ def _no_block(n: int) -> np.ndarray:
 
 def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
-    sin_a = math.hypot(up[0], up[1])
+    ux, uy, _ = _xyz(up)
+    sin_a = math.hypot(ux, uy)
     if n_sub <= 0 or sin_a < 1e-12:
         return 0.0, False
-    d = (-up[0] / sin_a, -up[1] / sin_a)            # downhill direction on the bottom
+    d = (-ux / sin_a, -uy / sin_a)                  # downhill direction on the bottom
     ax, ay = abs(d[0]), abs(d[1])
     share = ax + ay
     # per axis: the index of (0, +-1) or (+-1, 0) in AXIS_OFFSETS (-1: no motion along it),

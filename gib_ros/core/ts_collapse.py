@@ -249,6 +249,8 @@ class TSCollapse:
                            self._y0, container.resolution, container.wall_height)
         self._limit_args = (MIN_HEIGHT, MIN_APEX_HEIGHT, MAX_DECISIONS_PER_FRAME,
                             MAX_REDUCED_PER_FRAME, MAX_REDUCED_CANDIDATES)
+        # what find_and_judge finds in a frame (its rows are read in that frame only)
+        self._found = np.zeros((MAX_REDUCED_CANDIDATES, ts_search.FOUND_COLUMNS))
 
     def new_state(self) -> TSState:
         """No collapse in progress."""
@@ -431,15 +433,18 @@ class TSCollapse:
         busy = state.busy_area()
         if blocked is not None:               # the tool's cells act as a collapse in progress
             busy = blocked.copy() if busy is None else (busy | blocked)
-        apexes, reach, ratios, v_gibs = ts_search.find_and_judge(
+        n_found = ts_search.find_and_judge(
             phi, h, self._level if b is None else b, *self._grid_args,
             self._no_cells if busy is None else busy, busy is not None, *self._cell_args,
-            float(b_slope), tan_repose, self._steep_limit(tan_repose), *self._limit_args)
-        if apexes.shape[0] == 0:
+            float(b_slope), tan_repose, self._steep_limit(tan_repose), *self._limit_args,
+            self._found)
+        if n_found == 0:
             return []
+        found = self._found[:n_found]
+        apexes, reach = found[:, :4], found[:, 4]
         # a frame judges a handful of candidates (MAX_DECISIONS_PER_FRAME): Python numbers
         limit = 1.0 - self.ratio_tolerance
-        judged = list(zip(ratios.tolist(), v_gibs.tolist()))
+        judged = list(zip(found[:, 5].tolist(), found[:, 6].tolist()))
         unstable = [k for k, (ratio, v_gib) in enumerate(judged) if ratio < limit and v_gib > 0.0]
         if not unstable:
             return []

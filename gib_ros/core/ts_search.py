@@ -478,12 +478,14 @@ def area_reach(apexes, b_slope, tan_repose, dx):
 @njit
 def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, y,
                    rows, cols, index, x0, y0, dx, wall_height, b_slope, tan_repose,
-                   limit_ratio, min_height, min_apex, decisions, budget, most):
+                   limit_ratio, min_height, min_apex, decisions, budget, most, found):
     """§III.C-E of one frame in one call: the candidates (:func:`steep_and_candidates`;
     none if no cell is steep), pruned when there are more than ``decisions`` (those with no
     steep cell within their area's bound plus a cell, then those with a busy cell within
-    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Returns (apex rows
-    (k, 4), their reach (m), R, V_GIB)."""
+    it), reduced (:func:`reduce_candidates`) and judged (:func:`judge`). Writes row k of
+    ``found`` (at least ``most`` rows of FOUND_COLUMNS) for the k-th final candidate: its
+    apex row (x, y, phi, h), its reach (m), R and V_GIB; returns how many there are (the
+    frame's caller reads them without an array to box per result)."""
     idx, steep = steep_and_candidates(phi, h, nb, inv_dist, limit_ratio, min_height,
                                       min_apex, is_rim, rim_top, busy)
     if steep.size == 0:
@@ -517,9 +519,19 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, 
                     count += 1
             idx = idx[:count]
     if idx.size == 0:
-        return np.empty((0, 4)), np.empty(0), np.empty(0), np.empty(0)
+        return 0
     apexes = reduce_candidates(phi, h, idx, x, y, tan_repose, decisions, budget, most)
     reach = area_reach(apexes, b_slope, tan_repose, dx)
     ratio, v_gib = judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose,
                          x0, y0, dx)
-    return apexes, reach, ratio, v_gib
+    for k in range(apexes.shape[0]):
+        for c in range(4):
+            found[k, c] = apexes[k, c]
+        found[k, 4] = reach[k]
+        found[k, 5] = ratio[k]
+        found[k, 6] = v_gib[k]
+    return apexes.shape[0]
+
+
+#: The columns of :func:`find_and_judge`'s ``found``: x, y, phi, h of the apex, reach, R, V_GIB.
+FOUND_COLUMNS = 7
