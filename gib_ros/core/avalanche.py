@@ -86,20 +86,22 @@ as granular columns do (Lube, Huppert, Sparks & Hallworth 2004, J. Fluid Mech. 5
 Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
 :data:`FLOW_SPEED_COEFFICIENT` for the measured figures.
 
-The active region. The kernel visits only awake cells (a list it keeps): a cell that gave or
-received wakes itself and its 8 neighbours for the next substep; a cell that did neither
-sleeps, unless it is blocked or waits on a blocked neighbour (then it stays awake, so the
-pair is seen when the block lifts). Any pair over threshold therefore has both cells awake.
-Work per substep is proportional to the awake cells; a settled field costs nothing. (With
-more than an eighth of the cells awake, :data:`DENSE_FRACTION_INV`, a substep visits them in
-cell order, for the memory cache; that changes sums only at round-off.) Whoever writes
-heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
+The active region. The kernel visits only awake cells (a list it keeps): a cell that gave
+wakes itself and its 8 neighbours for the next substep (their drops towards it rose), one
+that only received wakes itself (its neighbours' drops towards it fell, so none of them can
+start to give to it); a cell that did neither sleeps, unless it is blocked or waits on a
+blocked neighbour (then it stays awake, so the pair is seen when the block lifts). Any pair
+over threshold therefore has its donor awake (a receiver joins the list when a donor gives
+to it). Work per substep is proportional to the awake cells; a settled field costs nothing.
+(With more than an eighth of the cells awake, :data:`DENSE_FRACTION_INV`, a substep visits
+them in cell order, for the memory cache; that changes sums only at round-off.) Whoever
+writes heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
 :meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity`
 wakes all). A change of height wakes a cell only where it is in a pair over threshold, so
 that pair's donor is awake (:func:`_wake_cells`): a layer the slide carries on, or an even
-write, wakes nothing (in the large-pan benchmark the cells awake at a frame's end fell
-from 35,500 to 26,400 on average with this). In a frame, a change of gravity wakes only the
-cells that hold material and have a pair over the new threshold, and their neighbours
+write, wakes nothing (in the large-pan benchmark the cells awake at a frame's end fell from
+35,500 to 26,400 on average with this). In a frame, a change of gravity wakes only the cells
+that hold material and have a pair over the new threshold, and their neighbours
 (:meth:`Avalanche.set_orientation`, one compiled pass): a tilt costs in proportion to what
 it sets moving, and faces that keep a margin sleep on.
 """
@@ -423,7 +425,7 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
                         if j != k and mark[j] == epoch:
                             flux[j, opp[o]] *= scale
             # C: apply (every flux from the same heights: the order of the additions does not
-            # matter); a cell that gave or received wakes itself and its neighbours.
+            # matter); ``changed`` notes 1 for a cell that received, 2 for one that gave.
             for q in range(nd):
                 i = donors[q]
                 out = 0.0
@@ -434,10 +436,10 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
                         out += f
                         k = nb[i, o]
                         h[k] += f
-                        changed[k] = 1
+                        changed[k] |= 1
                 if out > 0.0:
                     h[i] -= out
-                    changed[i] = 1
+                    changed[i] |= 2
                     moved += out
             if recording:
                 for q in range(nd):
@@ -445,8 +447,10 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
                     for o in range(8):
                         record[i, o] += flux[i, o]
         # the next substep's cells: one that gave or received (its height clamped at 0 and
-        # remembered) wakes with its neighbours, a blocked or waiting one by itself (when
-        # nothing could flow, only those)
+        # remembered), a blocked or waiting one (when nothing could flow, only those); one
+        # that gave wakes its neighbours too: their drops towards it rose, so they may give
+        # now. One that only received does not: its neighbours' drops towards it fell, and
+        # it gives to them, if at all, from its own place on the list.
         n2 = 0
         for p in range(count):
             i = lst[p]
@@ -459,10 +463,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
                     poured += h[i] - brim[i]
                     h[i] = brim[i]
                 snap[i] = h[i]
-                for o in range(8):
-                    j = nb[i, o]
-                    if j != i:
-                        n2 = add(j, epoch + 1, 1 - cur, n2)
+                if changed[i] & 2:
+                    for o in range(8):
+                        j = nb[i, o]
+                        if j != i:
+                            n2 = add(j, epoch + 1, 1 - cur, n2)
         cur = 1 - cur
         count = n2
         epoch += 1

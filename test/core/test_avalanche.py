@@ -277,6 +277,25 @@ def test_only_cells_near_a_write_wake_and_the_rest_costs_nothing():
     assert av.step(h, 1 / 60) > 0.0
 
 
+def test_a_cell_that_only_received_does_not_wake_its_neighbours():
+    """After one substep of a spike on a level pan, the spike (it gave) and its 8
+    neighbours (they only received) are awake, and nothing further out: a receiver's
+    neighbours' drops towards it only fell, so they cannot start to give to it."""
+    cont = square(21)
+    cells = cont.cells
+    av = Avalanche(cont, TAN)
+    h = np.zeros(cells.n)
+    centre = int(np.argmin(np.hypot(cells.x, cells.y)))
+    h[centre] = 0.01
+    av.start(h)
+    dx = cont.resolution
+    tau = COURANT * dx / (av.speed_coefficient * math.sqrt(9.80665 * 0.01))
+    assert av.step(h, 1.5 * tau) > 0.0 and av.substeps == 1
+    ring = set(cells.stencil[:, centre].tolist()) | {centre}
+    assert set(av.awake().tolist()) == ring
+    assert np.count_nonzero(h) == 9
+
+
 def test_set_gravity_wakes_all_and_the_pile_runs_downhill():
     cont = round_pan(48)
     cells = cont.cells
