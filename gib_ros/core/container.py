@@ -11,6 +11,7 @@ symmetric mask.
 """
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from dataclasses import dataclass, field
@@ -205,9 +206,9 @@ class Container:
         """(rows, columns) = (ny, nx) of every height array."""
         return (self.ny, self.nx)
 
-    @property
+    @functools.cached_property
     def cell_area(self) -> float:
-        """Area of one cell, dx^2 (m^2)."""
+        """Area of one cell, dx^2 (m^2); cached, a container is frozen."""
         return self.resolution * self.resolution
 
     @property

@@ -8,6 +8,7 @@ the default of the proposed model's ``steps`` (§III.B, :func:`gib_ros.core.ts_c
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
@@ -56,17 +57,18 @@ class Material:
                 f"material.{key}", getattr(self, key), lo=lo, hi=hi, lo_open=lo_open,
                 hi_open=key != "viscosity"))
 
-    @property
+    # cached: a material is frozen, and the frame reads these every pass
+    @functools.cached_property
     def repose_rad(self) -> float:
         """Angle of repose (rad)."""
         return math.radians(self.angle_of_repose_deg)
 
-    @property
+    @functools.cached_property
     def tan_repose(self) -> float:
         """tan(angle of repose): the steepest stable slope, dimensionless."""
         return math.tan(self.repose_rad)
 
-    @property
+    @functools.cached_property
     def tan_friction(self) -> float:
         """tan(bottom-friction angle): the Coulomb friction coefficient mu of the bottom."""
         return math.tan(math.radians(self.friction_angle_deg))
