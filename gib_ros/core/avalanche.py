@@ -524,35 +524,6 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
             count += 1
         return count
 
-    def gives(i):                        # holds material and has a pair over threshold
-        hi = h[i]
-        if hi <= 0.0:
-            return False
-        phi_i = hi + b[i]
-        emax = -math.inf                 # the largest excess, without branches on the
-        for o in range(8):               # data (a wall, k == i: -T_o < 0 <= tol)
-            k = nb[i, o]
-            emax = max(emax, phi_i - (h[k] + b[k]) - thr[o])
-        return emax > tol
-
-    def touches(i):                      # a pair over threshold, either way (a donor with
-        phi_i = h[i] + b[i]              # material; a wall, k == i, is never over it)
-        out = h[i] > 0.0
-        for o in range(8):
-            k = nb[i, o]
-            phi_k = h[k] + b[k]
-            if out and phi_i - phi_k - thr[o] > tol:
-                return True
-            if h[k] > 0.0 and phi_k - phi_i - thr[opp[o]] > tol:
-                return True
-        return False
-
-    def wake(i, stamp, row, count):      # i and its 8 neighbours
-        count = add(i, stamp, row, count)
-        for o in range(8):
-            count = add(nb[i, o], stamp, row, count)
-        return count
-
     cur = state[0]
     count = state[1]
     epoch = state[2]
@@ -560,24 +531,33 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
     n = where.size if mode == WAKE_GIVEN else h.size
     for p in range(n):
         i = where[p] if mode == WAKE_GIVEN else p
-        if mode == WAKE_GIVEN:
+        over = mode == WAKE_GIVEN
+        changed = False
+        if not over:
+            if mode != WAKE_UNSTABLE:
+                changed = h[i] != snap[i]
+                if changed:
+                    snap[i] = h[i]
+                elif mode == WAKE_CHANGED:
+                    continue
+            # a pair over threshold: out of i if it holds material; with WAKE_CHANGED also
+            # into i, from a neighbour holding material (a wall, k == i, is never over it)
+            into = mode == WAKE_CHANGED
+            hi = h[i]
+            phi_i = hi + b[i]
+            for o in range(8):
+                k = nb[i, o]
+                phi_k = h[k] + b[k]
+                if hi > 0.0 and phi_i - phi_k - thr[o] > tol:
+                    over = True
+                if into and h[k] > 0.0 and phi_k - phi_i - thr[opp[o]] > tol:
+                    over = True
+        if over or changed:
             found += 1
-            count = wake(i, epoch, cur, count)
-            continue
-        changed = h[i] != snap[i]
-        if changed:
-            snap[i] = h[i]
-        if mode == WAKE_CHANGED:
-            if not changed:
-                continue
-            found += 1
-            if touches(i):               # wakes the donor, itself or a neighbour
-                count = wake(i, epoch, cur, count)
-        elif gives(i):
-            found += 1
-            count = wake(i, epoch, cur, count)
-        elif changed:                    # (WAKE_CHANGED_OR_UNSTABLE)
-            found += 1
+        if over:                         # i and its 8 neighbours
+            count = add(i, epoch, cur, count)
+            for o in range(8):
+                count = add(nb[i, o], epoch, cur, count)
     state[1] = count
     return found
 

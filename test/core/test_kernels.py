@@ -153,7 +153,8 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
       way: so the donor of every such pair wakes, and a change that sets nothing moving
       wakes nothing;
 
-    both leave the new heights remembered."""
+    both leave the new heights remembered; WAKE_UNSTABLE, which only looks for donors,
+    leaves the remembered heights as they were."""
     c = _pan(20)
     n = c.cells.n
     rng = np.random.default_rng(seed)
@@ -186,7 +187,7 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
                     av.tolerance, st_.mark, st_.lists, st_.counters)
         awake = st_.lists[st_.counters[0], :st_.counters[1]]
         assert np.unique(awake).size == awake.size    # each cell once
-        assert np.array_equal(st_.snap, h)
+        assert np.array_equal(st_.snap, snap if mode == WAKE_UNSTABLE else h)
         return set(awake.tolist())
 
     assert woken(WAKE_CHANGED_OR_UNSTABLE) == with_neighbours(donors) == woken(WAKE_UNSTABLE)
