@@ -86,24 +86,24 @@ as granular columns do (Lube, Huppert, Sparks & Hallworth 2004, J. Fluid Mech. 5
 Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
 :data:`FLOW_SPEED_COEFFICIENT` for the measured figures.
 
-The active region. The kernel visits only awake cells (a list it keeps): a cell that gave
-wakes itself and its 8 neighbours for the next substep (their drops towards it rose), one
-that only received wakes itself (its neighbours' drops towards it fell, so none of them can
-start to give to it); a cell that did neither sleeps, unless it is blocked or waits on a
-blocked neighbour (then it stays awake, so the pair is seen when the block lifts). Any pair
-over threshold therefore has its donor awake (a receiver joins the list when a donor gives
-to it). Work per substep is proportional to the awake cells; a settled field costs nothing.
-(With more than an eighth of the cells awake, :data:`DENSE_FRACTION_INV`, a substep visits
-them in cell order, for the memory cache; that changes sums only at round-off.) Whoever
-writes heights or changes gravity wakes the cells (:meth:`Avalanche.wake`,
-:meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity`
-wakes all). A change of height wakes a cell only where it is in a pair over threshold, so
-that pair's donor is awake (:func:`_wake_cells`): a layer the slide carries on, or an even
-write, wakes nothing (in the large-pan benchmark the cells awake at a frame's end fell from
-35,500 to 26,400 on average with this). In a frame, a change of gravity wakes only the cells
-that hold material and have a pair over the new threshold, and their neighbours
-(:meth:`Avalanche.set_orientation`, one compiled pass): a tilt costs in proportion to what
-it sets moving, and faces that keep a margin sleep on.
+The active region. The kernel visits only awake cells (a list it keeps): a cell that gave,
+or poured over its brim, wakes itself and its 8 neighbours for the next substep (their drops
+towards it may have risen), one that only received wakes itself (its neighbours' drops
+towards it fell, so none of them can start to give to it); a cell that did neither sleeps,
+unless it is blocked or waits on a blocked neighbour (then it stays awake, so the pair is
+seen when the block lifts). Any pair over threshold therefore has its donor awake (a
+receiver joins the list when a donor gives to it). Work per substep is proportional to the
+awake cells; a settled field costs nothing. (With more than an eighth of the cells awake,
+:data:`DENSE_FRACTION_INV`, a substep visits them in cell order, for the memory cache; that
+changes sums only at round-off.) Whoever writes heights or changes gravity wakes the cells
+(:meth:`Avalanche.wake`, :meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`;
+:meth:`Avalanche.set_gravity` wakes all). A change of height wakes a cell only where it is
+in a pair over threshold, so that pair's donor is awake (:func:`_wake_cells`): a layer the
+slide carries on, or an even write, wakes nothing (in the large-pan benchmark the cells
+awake at a frame's end fell from 35,500 to 26,400 on average with this). In a frame, a
+change of gravity wakes only the cells that hold material and have a pair over the new
+threshold, and their neighbours (:meth:`Avalanche.set_orientation`, one compiled pass): a
+tilt costs in proportion to what it sets moving, and faces that keep a margin sleep on.
 """
 from __future__ import annotations
 
@@ -447,10 +447,11 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
                     for o in range(8):
                         record[i, o] += flux[i, o]
         # the next substep's cells: one that gave or received (its height clamped at 0 and
-        # remembered), a blocked or waiting one (when nothing could flow, only those); one
-        # that gave wakes its neighbours too: their drops towards it rose, so they may give
-        # now. One that only received does not: its neighbours' drops towards it fell, and
-        # it gives to them, if at all, from its own place on the list.
+        # at its brim, and remembered), a blocked or waiting one (when nothing could flow,
+        # only those); one that gave or poured over the brim wakes its neighbours too: their
+        # drops towards it may have risen, so they may give now. One that only received
+        # does not: its neighbours' drops towards it fell, and it gives to them, if at all,
+        # from its own place on the list.
         n2 = 0
         for p in range(count):
             i = lst[p]
@@ -459,9 +460,10 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
             if changed[i]:
                 if h[i] < 0.0:
                     h[i] = 0.0
-                elif h[i] > brim[i]:
-                    poured += h[i] - brim[i]
-                    h[i] = brim[i]
+                elif h[i] > brim[i]:             # what rises above the brim pours out:
+                    poured += h[i] - brim[i]     # it may end lower than it began (the
+                    h[i] = brim[i]               # slide or a collapse left it above the
+                    changed[i] |= 2              # brim), so it wakes its neighbours too
                 snap[i] = h[i]
                 if changed[i] & 2:
                     for o in range(8):

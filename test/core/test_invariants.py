@@ -1,7 +1,9 @@
 """Invariants under random tilts, both models (hypothesis): volume, signs, the outside."""
+import math
+
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, example, given, settings, strategies as st
 
 from gib_ros.core import Simulator, quaternion_from_tilt, gravity_from_quaternion
 
@@ -51,6 +53,39 @@ def test_random_fields_stay_valid(model, seed, scale):
         sim.step(gravity=(rng.normal(0, 0.3), rng.normal(0, 0.3), -1.0))
         check_state(sim)
     assert abs(sim.volume + sim.spilled - v0) / v0 < 1e-9
+
+
+PANS = {"round": {"container": {"shape": "circle", "radius": 0.1, "sides": 32}},
+        "hexagon": {"container": {"shape": "circle", "radius": 0.1, "sides": 6}},
+        "triangle": {"container": {"shape": "circle", "radius": 0.1, "sides": 3}}}
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(pan=st.sampled_from(sorted(PANS)), resolution=st.sampled_from([0.008, 0.012]),
+       volume=st.sampled_from([3e-5, 3e-4]), tilt=st.sampled_from([0.0, 25.0, 50.0, 80.0]),
+       azimuth=st.sampled_from([0.0, 30.0, 45.0]), dt=st.sampled_from([1 / 60, 0.2]))
+@example(pan="hexagon", resolution=0.008, volume=3e-4, tilt=80.0, azimuth=30.0, dt=0.2)
+def test_a_settled_state_stays_put_when_every_cell_is_woken(pan, resolution, volume, tilt,
+                                                            azimuth, dt):
+    """The default model, settled under a held tilt, moves nothing when its heights are
+    written back as they are (which wakes every cell): no pair over threshold was left
+    asleep. (The example: a rim cell that the slide left above its brim, poured down to
+    it by the avalanche while only receiving, used to leave its neighbour asleep over
+    threshold.)"""
+    sim = Simulator({**PANS[pan], "resolution": resolution,
+                     "initial": {"preset": "pile", "volume": volume}})
+    a, p = math.radians(tilt), math.radians(azimuth)
+    g = (math.sin(a) * math.cos(p), math.sin(a) * math.sin(p), -math.cos(a))
+    t = 0.0
+    while t < 20.0 and not (t > 0.0 and sim.settled):
+        sim.step(gravity=g, dt=dt)
+        t += dt
+    assume(sim.settled)
+    h = np.array(sim.heights)
+    sim.set_heights(h)
+    for _ in range(3):
+        sim.step(gravity=g, dt=dt)
+    assert np.array_equal(np.asarray(sim.heights), h)
 
 
 @pytest.mark.parametrize("model", MODELS)
