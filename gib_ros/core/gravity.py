@@ -92,18 +92,15 @@ def orient(g, cells) -> Orientation:
     """The orient stage (§II.B): unit gravity ``g`` (container frame) -> the tilted bottom
     b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`)."""
     up = -g
-    b = cell_bottom(g, cells)
-    tipped = b is None
-    b_slope = 0.0
-    if b is not None:
-        ux, uy, uz = up.tolist()
-        sin_a = math.hypot(ux, uy)
-        if sin_a < 1e-12:
-            b = None                      # level: phi = h, skip the additions
-        else:
-            b_slope = sin_a / uz
-            b.setflags(write=False)
-    return Orientation(gravity=g, up=up, b=b, b_slope=b_slope, tipped=tipped)
+    u = _up_unless_tipped(g)
+    if u is None:
+        return Orientation(gravity=g, up=up, b=None, b_slope=0.0, tipped=True)
+    sin_a = math.hypot(u[0], u[1])
+    if sin_a < 1e-12:                     # level: phi = h, skip the additions
+        return Orientation(gravity=g, up=up, b=None, b_slope=0.0, tipped=False)
+    b = _cell_plane(u, cells)
+    b.setflags(write=False)
+    return Orientation(gravity=g, up=up, b=b, b_slope=sin_a / u[2], tipped=False)
 
 
 def tilt_from_gravity(g) -> tuple:
@@ -137,20 +134,31 @@ def cell_bottom(g, cells):
     """b (m) of the container's cells (:class:`gib_ros.core.container.CellVectors`, whose
     coordinates relative to the container centre it reads) for unit gravity ``g``; None if
     tipped over: :func:`bottom_elevation` without a subtraction a frame."""
-    up = _up_unless_tipped(g)
-    if up is None:
-        return None
-    out = np.empty(cells.n)                   # the cells' own vectors: contiguous float64
-    _plane(up[0], up[1], up[2], cells.xc, cells.yc, out)
+    u = _up_unless_tipped(g)
+    return None if u is None else _cell_plane(u, cells)
+
+
+def _cell_plane(u, cells):
+    """b of the cells for the floats ``u`` = -g (not tipped): one compiled loop over the
+    cells' own coordinate vectors (contiguous float64)."""
+    out = np.empty(cells.n)
+    _plane(u[0], u[1], u[2], cells.xc, cells.yc, out)
     return out
 
 
 _COS_TIPPED_OVER = math.cos(math.radians(TIPPED_OVER_DEG))
 
 
+def vector_floats(v) -> tuple:
+    """The 3 components of a vector (a numpy array or a sequence) as Python floats: their
+    arithmetic is several times faster than numpy scalars', and the frame's stages do it
+    every pass."""
+    return tuple(v.tolist()) if isinstance(v, np.ndarray) else tuple(map(float, v))
+
+
 def _up_unless_tipped(g):
     """(u_x, u_y, u_z) floats of u = -g for unit gravity ``g``; None if tipped over."""
-    gx, gy, gz = (g.tolist() if isinstance(g, np.ndarray) else map(float, g))
+    gx, gy, gz = vector_floats(g)
     if -gz <= _COS_TIPPED_OVER:
         return None
     return -gx, -gy, -gz

@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from .avalanche import SETTLE_TOLERANCE
-from .gravity import STANDARD_GRAVITY
+from .gravity import STANDARD_GRAVITY, vector_floats
 from .manipulation_kernels import pour_rim, slide_substeps
 
 MAX_SLIDE_SPEED = 0.5   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
@@ -55,15 +55,9 @@ SLIDE_COURANT = 0.5
 FILM_HEIGHT = 1e-5
 
 
-def _xyz(up) -> tuple:
-    """The 3 components of ``up`` as Python floats (their arithmetic is several times
-    faster than numpy scalars', and these run every frame)."""
-    return tuple(up.tolist()) if isinstance(up, np.ndarray) else tuple(map(float, up))
-
-
 def slide_speed(v: float, up: np.ndarray, tan_friction: float, dt: float) -> float:
     """New sliding speed (m/s, >= 0) after ``dt`` s under Coulomb friction on the tilt."""
-    ux, uy, cos_a = _xyz(up)
+    ux, uy, cos_a = vector_floats(up)
     sin_a = math.hypot(ux, uy)
     a = STANDARD_GRAVITY * (sin_a - cos_a * tan_friction)
     if a > 0.0:
@@ -122,7 +116,7 @@ def substeps_for(distance: float, dx: float, up) -> float:
     unit ``up``: a substep moves SLIDE_COURANT of a column one cell along the axes, split
     between them as the downhill direction d is, so it covers
     SLIDE_COURANT dx / (|d_x| + |d_y|) m."""
-    ux, uy, _ = _xyz(up)
+    ux, uy, _ = vector_floats(up)
     sin_a = math.hypot(ux, uy)
     if sin_a < 1e-12:
         return 0.0
@@ -139,20 +133,19 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
     cell vector of cells that are walls for this frame (the tool's,
     :mod:`gib_ros.core.tool`), or None. A substep moves SLIDE_COURANT of every open column
     one cell down the slope (:func:`substeps_for`; :func:`slide_stage` runs as many as the
-    speed covers). Returns
-    the volume moved per unit cell area (m, summed).
+    speed covers). Returns the volume moved per unit cell area (m, summed).
     Volume is conserved exactly (a face to a wall passes nothing) and heights stay >= 0
     (the outflow Courant numbers add up to SLIDE_COURANT per substep).
 
-    Per substep (a Jacobi update, the loops in
-    :func:`gib_ros.core.manipulation_kernels.slide_substeps`), along each axis of the
-    downhill direction: a column whose surface falls to its neighbour by more than the
-    friction drop, and that does not lean on a thicker one, passes its Courant share; into a
-    jammed column it pours no more than levels the two (no overshoot, so a jammed pile never
-    grows past what feeds it); a film under FILM_HEIGHT moves on whole; a surface falling
-    more steeply than the angle of repose runs down over the pile in front, half its excess
-    a substep, leaning or not; fluxes below SETTLE_TOLERANCE dx stop (the jam and run
-    limits halve towards 0: what is left is no grain).
+    Per substep (the loop in :func:`gib_ros.core.manipulation_kernels.slide_substeps`,
+    which visits the cells downhill first), along each axis of the downhill direction: a
+    column whose surface falls to its neighbour by more than the friction drop passes its
+    Courant share if the column in front moved on or was empty; onto a held one it pours no
+    more than levels the two (no overshoot, so a held pile never grows past what feeds it);
+    a film under FILM_HEIGHT moves on whole; a surface falling more steeply than the angle
+    of repose runs down over the pile in front, half its excess a substep, held or not;
+    fluxes below SETTLE_TOLERANCE dx stop (the levelling and run limits halve towards 0:
+    what is left is no grain).
     """
     return _slide(h, b, cells, dx, up, tan_friction, substeps, tan_repose, blocked)[0]
 
@@ -166,7 +159,7 @@ def _no_block(n: int) -> np.ndarray:
 
 def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
-    ux, uy, _ = _xyz(up)
+    ux, uy, _ = vector_floats(up)
     sin_a = math.hypot(ux, uy)
     if n_sub <= 0 or sin_a < 1e-12:
         return 0.0, False
