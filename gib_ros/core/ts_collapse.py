@@ -441,10 +441,11 @@ class TSCollapse:
         if n_found == 0:
             return []
         found = self._found[:n_found]
-        apexes, reach = found[:, :4], found[:, 4]
+        apexes, reach = found[:, :ts_search.FOUND_REACH], found[:, ts_search.FOUND_REACH]
         # a frame judges a handful of candidates (MAX_DECISIONS_PER_FRAME): Python numbers
         limit = 1.0 - self.ratio_tolerance
-        judged = list(zip(found[:, 5].tolist(), found[:, 6].tolist()))
+        judged = list(zip(found[:, ts_search.FOUND_RATIO].tolist(),
+                          found[:, ts_search.FOUND_V_GIB].tolist()))
         unstable = [k for k, (ratio, v_gib) in enumerate(judged) if ratio < limit and v_gib > 0.0]
         if not unstable:
             return []

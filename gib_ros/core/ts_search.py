@@ -475,6 +475,12 @@ def area_reach(apexes, b_slope, tan_repose, dx):
     return reach
 
 
+#: The columns of :func:`find_and_judge`'s ``found``: the apex row x, y, phi, h (the
+#: columns before FOUND_REACH), then its reach (m), R and V_GIB.
+FOUND_REACH, FOUND_RATIO, FOUND_V_GIB = 4, 5, 6
+FOUND_COLUMNS = 7
+
+
 @njit
 def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, y,
                    rows, cols, index, x0, y0, dx, wall_height, b_slope, tan_repose,
@@ -525,13 +531,9 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, 
     ratio, v_gib = judge(apexes, reach, h, b, x, y, index, is_rim, wall_height, tan_repose,
                          x0, y0, dx)
     for k in range(apexes.shape[0]):
-        for c in range(4):
+        for c in range(FOUND_REACH):             # the apex row (x, y, phi, h)
             found[k, c] = apexes[k, c]
-        found[k, 4] = reach[k]
-        found[k, 5] = ratio[k]
-        found[k, 6] = v_gib[k]
+        found[k, FOUND_REACH] = reach[k]
+        found[k, FOUND_RATIO] = ratio[k]
+        found[k, FOUND_V_GIB] = v_gib[k]
     return apexes.shape[0]
-
-
-#: The columns of :func:`find_and_judge`'s ``found``: x, y, phi, h of the apex, reach, R, V_GIB.
-FOUND_COLUMNS = 7
