@@ -110,9 +110,7 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
                 break
         if total.spilled_volume > 0.0:               # one spill event a frame
             total.events = [e for e in total.events if not isinstance(e, SpillEvent)]
-            total.events.append(SpillEvent(volume=total.spilled_volume,
-                                           total_spilled=state.spilled,
-                                           model=scene.collapse_model))
+            total.events.append(_spill_event(scene, state, total.spilled_volume))
     total.volume = state.rest_volume = state.volume(container)
     if state.settled:
         state.pending_s = 0.0
@@ -151,8 +149,7 @@ def _subframe(scene, state, dt: float) -> StepResult:
     if tool.event is not None:
         events.append(tool.event)
     if spilled > 0.0:
-        events.append(SpillEvent(volume=spilled, total_spilled=state.spilled,
-                                 model=scene.collapse_model))
+        events.append(_spill_event(scene, state, spilled))
     # in motion, its next slide or avalanche substep in a later frame
     waiting = state.slide_speed > 0.0 or (av is not None and av.waiting)
     return StepResult(events=events, spilled_volume=spilled,
@@ -180,8 +177,7 @@ def _tool_only(scene, state) -> StepResult:
     tool = _move_tool(scene, state)
     events = [] if tool.event is None else [tool.event]
     if tool.spilled > 0.0:
-        events.append(SpillEvent(volume=tool.spilled, total_spilled=state.spilled,
-                                 model=scene.collapse_model))
+        events.append(_spill_event(scene, state, tool.spilled))
     return StepResult(events=events, spilled_volume=tool.spilled, moved=True,
                       pushed_volume=tool.moved, swept_cells=tool.swept_cells,
                       volume=state.volume(scene.container))
@@ -194,6 +190,10 @@ def _tip_out(scene, state) -> StepResult:
     state.spilled += spilled
     state.settled = True
     state.rest_volume = 0.0
-    events = [SpillEvent(volume=spilled, total_spilled=state.spilled,
-                         model=scene.collapse_model)] if spilled > 0.0 else []
+    events = [_spill_event(scene, state, spilled)] if spilled > 0.0 else []
     return StepResult(events=events, spilled_volume=spilled, moved=spilled > 0.0, volume=0.0)
+
+
+def _spill_event(scene, state, volume: float) -> SpillEvent:
+    """The event of ``volume`` m^3 poured over the rim (the running total is the state's)."""
+    return SpillEvent(volume=volume, total_spilled=state.spilled, model=scene.collapse_model)
