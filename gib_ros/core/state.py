@@ -29,11 +29,10 @@ class SimState:
     the last slide substep moved nothing, so the GIB rests until heights or gravity change
     (:func:`gib_ros.core.manipulation_ts.slide_stage`); ``pending_s``: the seconds of frames
     not yet run as a pass of the stages (under :data:`gib_ros.core.step.SUBFRAME_S`);
-    ``spilled``: m^3 poured
-    over the rim since the start; ``initial_volume``: m^3 at the start; ``time`` (s) and
-    ``frame``: simulated so far; ``settled``: the last frame changed nothing and nothing is
-    in progress, so frames are skipped until gravity changes or heights are written;
-    ``avalanche``: the avalanche stage's awake cells and thresholds
+    ``spilled``: m^3 poured over the rim since the start; ``initial_volume``: m^3 at the
+    start; ``time`` (s) and ``frame``: simulated so far; ``settled``: the last frame changed
+    nothing and nothing is in progress, so frames are skipped until gravity changes or
+    heights are written; ``avalanche``: the avalanche stage's awake cells and thresholds
     (:class:`gib_ros.core.avalanche.AvalancheState`), None when the scene has no avalanche;
     ``tool``: the tool's pose (None: lifted out), where it was left and the cells it blocks
     (:class:`gib_ros.core.tool.ToolState`).

@@ -101,7 +101,7 @@ def exercise(sim: Simulator) -> None:
         sim.step(gravity=level)                          # collapse (in progress), avalanche
     for k in range(TILT_FRAMES):                         # ramp and hold: slide, pour
         sim.step(gravity=_tilt(tilt * min(1.0, (k + 1) / 4.0)))
-    sim.step(dt=3.0 * SUBFRAME_S)                    # a long frame: sub-frames
+    sim.step(dt=3.0 * SUBFRAME_S)                        # a long frame: sub-frames
     sim.step(orientation=quaternion_from_tilt(0.5 * tilt, 0.5 * tilt))
     sim.set_heights(sim.scene.initial)                   # heights written: wake
     for x in (-0.5 * PAN_SIDE, 0.0, 0.25 * PAN_SIDE):    # the tool pushes (§I, §IV)
