@@ -75,10 +75,12 @@ C = :data:`COURANT` (v_max from the tallest donor), each donor moving at most C 
 frame of dt seconds runs those that fit in dt plus the time the last frame left over, and
 carries what is left to the next frame (:attr:`AvalancheState.waiting`): so the sequence of
 substeps, and the motion, is the same whatever the frames are (a frame shorter than a
-substep may run none). A substep cut to the end of a frame would not do: where a pair is
-held by its cap (half its excess, above) rather than by the advected flux, a short substep
-moves as much as a whole one, so finer frames collapsed faster (a 3 cm column on a 64^2
-grid came within 1 % of its settled shape in 0.08 s at dt 1/240 s and 0.17 s at 1/60).
+substep may run none; that the next one does not fit is most often known from the tallest
+awake cell alone, without the first pass of a substep: :func:`_frame`). A substep cut to
+the end of a frame would not do: where a pair is held by its cap (half its excess, above)
+rather than by the advected flux, a short substep moves as much as a whole one, so finer
+frames collapsed faster (a 3 cm column on a 64^2 grid came within 1 % of its settled shape
+in 0.08 s at dt 1/240 s and 0.17 s at 1/60).
 The motion thus depends on dt only through when a frame samples it and on dx only through
 the grid's own error, and a collapse of height H lasts a multiple of sqrt(H / g). c is
 calibrated so that the front of a column of aspect ratio 1 stops in about 2 to 3 sqrt(H / g),
@@ -185,13 +187,18 @@ def _exact_threshold(uz: float, sin_t: float, d: float, db: float) -> float:
 
 @njit
 def _thresholds(u, dx, tan_t, offsets, out):
-    """T per offset (see :func:`repose_thresholds`) into ``out``."""
+    """T per offset (see :func:`repose_thresholds`) into ``out``; returns the bottom's
+    steepest drop across an offset (m, max db >= 0: the plane's b_i - b_k is at most this
+    for every pair)."""
     sin_t = tan_t / math.sqrt(1.0 + tan_t * tan_t)
+    steepest = 0.0
     for o in range(offsets.shape[0]):
         dr, dc = offsets[o, 0], offsets[o, 1]
         d = math.hypot(dr, dc) * dx
         db = -(u[0] * dc + u[1] * dr) * dx / u[2]
+        steepest = max(steepest, db)
         out[o] = min(_exact_threshold(u[2], sin_t, d, db), d * tan_t)
+    return steepest
 
 
 _OFFSET_TABLE = np.array(_OFFSETS, dtype=np.float64)
@@ -228,9 +235,9 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, share_sum, shares,
-           n_shares, rate, hup, cap_out, cap_in, indeg, inflow, order, donors, keep, changed,
-           snap, record, clock, dt, dx, speed_coeff, g, courant, tol, recording):
+def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, flux, share_sum,
+           shares, n_shares, rate, hup, cap_out, cap_in, indeg, inflow, order, donors, keep,
+           changed, snap, record, clock, dt, dx, speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: whole substeps until the next one does not fit in the time
     carried in (``clock[0]``) plus dt, or every cell sleeps; the time left over is carried
     out in ``clock[0]``, and ``clock[1]`` is 1 when a substep waits for it. Cells held
@@ -242,12 +249,13 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
     ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). ``brim`` (n,):
     the height (m) above which a cell pours over the wall (inf where it cannot); a cell
-    at its brim is a sink: it takes any inflow, and what rises above the brim leaves. Scratch: flux
-    (n, 8) (a donor's share weights, then its fluxes), share_sum, shares (n, 8) and n_shares
-    (a donor's offsets that get a share, the first n_shares[i] of row i), rate, cap_out,
-    cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets the fluxes (m) of every
-    substep added when ``recording``. Returns (moved height summed over
-    cells (m), substeps run, seconds they simulated, height poured over the brim (m)).
+    at its brim is a sink: it takes any inflow, and what rises above the brim leaves.
+    ``drop``: the bottom's steepest drop across an offset (m, from :func:`_thresholds`).
+    Scratch: flux (n, 8) (a donor's share weights, then its fluxes), share_sum, shares
+    (n, 8) and n_shares (a donor's offsets that get a share, the first n_shares[i] of row
+    i), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets
+    the fluxes (m) of every substep added when ``recording``. Returns (moved height summed
+    over cells (m), substeps run, seconds they simulated, height poured over the brim (m)).
     """
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
         if mark[j] != stamp:
@@ -282,6 +290,33 @@ def _frame(h, b, nb, dist, thr, opp, blocked, brim, mark, lists, state, flux, sh
     waiting = False
     while count > 0:
         lst = lists[cur]
+        # W: a substep that cannot fit waits without A. No donor's speed height (hup,
+        # below) exceeds its own height plus the steepest drop of the bottom across an
+        # offset (``drop``; phi_k >= b_k), so when even the substep of the tallest awake
+        # cell at that height does not fit, and a pair is over threshold (so A would find
+        # a donor), A would only fill scratch and wait. The end of most frames is this.
+        top = 0.0
+        for p in range(count):
+            i = lst[p]
+            if h[i] > top and not blocked[i]:
+                top = h[i]
+        if top > 0.0 and (substep_s((top + drop) * (1.0 + 1e-9) + 1e-12)
+                          > (avail - t) * (1.0 + 1e-12)):
+            for p in range(count):
+                i = lst[p]
+                hi = h[i]
+                if blocked[i] or not hi > 0.0:
+                    continue
+                phi_i = hi + b[i]
+                for o in range(8):
+                    k = nb[i, o]
+                    if phi_i - (h[k] + b[k]) - thr[o] > tol and not blocked[k]:
+                        waiting = True
+                        break
+                if waiting:
+                    break
+            if waiting:
+                break
         if count * DENSE_FRACTION_INV > n:   # many awake: visit them in cell order
             q = 0
             for j in range(n):
@@ -579,6 +614,7 @@ class AvalancheState:
         self.snap_valid = False           # the heights this stage last left, once it ran
         self.b = np.zeros(n)
         self.thr = np.zeros(8)
+        self.drop = 0.0                   # the bottom's steepest drop across an offset (m)
         self.tan = None
         self.tipped = False
         self.gravity = None
@@ -735,7 +771,7 @@ class Avalanche:
                 st.b[...] = 0.0
             else:
                 st.b[...] = b
-            _thresholds(up, self.dx, tan_t, _OFFSET_TABLE, st.thr)
+            st.drop = _thresholds(up, self.dx, tan_t, _OFFSET_TABLE, st.thr)
         st.gravity = gravity
         st.tan = tan_t
 
@@ -888,7 +924,7 @@ class Avalanche:
             self.substeps, self.elapsed, self.poured = 0, 0.0, 0.0
             return 0.0, 0.0
         moved, nsub, t, poured = _frame(
-            h, st.b, self._nb, self._dist, st.thr, _OPPOSITE, blk, self._brim, st.mark,
+            h, st.b, self._nb, self._dist, st.thr, st.drop, _OPPOSITE, blk, self._brim, st.mark,
             st.lists, st.counters, self._flux, self._share_sum, self._shares, self._n_shares,
             self._rate, self._hup, self._cap_out, self._cap_in, self._indeg, self._inflow,
             self._order, self._donors, self._keep, self._changed, st.snap, self._record,

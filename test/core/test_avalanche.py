@@ -469,6 +469,25 @@ def test_splitting_frames_changes_nothing(shape, n, seed, roll, pitch, blobs, sp
     assert whole.settled == parts.settled
 
 
+@settings(max_examples=30, deadline=None)
+@given(shape=shapes, n=st.integers(6, 16), roll=st.floats(-85, 85), pitch=st.floats(-85, 85))
+def test_no_pair_falls_further_than_its_height_and_the_bottoms_steepest_drop(
+        shape, n, roll, pitch):
+    """A frame whose next substep cannot fit waits without relaxing (its speed height
+    is bounded by the tallest awake cell plus ``drop``): for that, the bottom between
+    any two neighbours falls by no more than the state's ``drop``, which a tilt sets."""
+    cont = make(shape, n)
+    g = gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+    av = Avalanche(cont, TAN, gravity=g)
+    if av.tipped:
+        return
+    b, nb = av.bottom(), cont.cells.stencil.T
+    fall = b[:, None] - b[nb]
+    drop = av.state.drop
+    assert fall.max() <= drop * (1.0 + 1e-9) + 1e-12
+    assert drop <= fall.max() + 1e-12                            # and it is that drop
+
+
 def test_a_cell_full_to_the_brim_pours_what_flows_into_it():
     """With ``pours_at_rim`` (the simulator's), a rim cell at the wall's height takes what
     flows to it and what rises above the wall leaves, counted in ``poured``; the rest stays
