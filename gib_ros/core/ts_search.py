@@ -77,9 +77,25 @@ def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_r
 
 
 @njit
+def _first_at_or_above(marked, rows, row):
+    """The first position in ``marked`` (cell indices, rows ascending) whose row is at least
+    ``row`` (marked.size if none)."""
+    lo, hi = 0, marked.size
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if rows[marked[mid]] < row:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit
 def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
-    """For the cells ``idx``: is one of the cells ``marked`` (indices) within ``radius`` (m,
-    one per entry of idx, may be inf) of it? Exact discs when the pairs are few, else the
+    """For the cells ``idx``: is one of the cells ``marked`` (indices in ascending order,
+    so their rows ascend too) within ``radius`` (m, one per entry of idx, may be inf) of
+    it? Exact discs when the pairs are few (each against the marked cells of the rows the
+    disc can reach, found by bisection, plus a row either side for round-off), else the
     enclosing squares from one summed-area table, O(1) a candidate (the square holds the
     disc, so this errs towards True)."""
     out = np.empty(idx.size, dtype=np.bool_)
@@ -88,7 +104,13 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
         for a in range(idx.size):
             i = idx[a]
             r2 = radius[a] * radius[a]
-            for m in marked:
+            start, stop = 0, marked.size
+            if radius[a] / dx < ny:              # the rows within reach: bisect for them
+                band = int(math.ceil(radius[a] / dx)) + 1
+                start = _first_at_or_above(marked, rows, rows[i] - band)
+                stop = _first_at_or_above(marked, rows, rows[i] + band + 1)
+            for q in range(start, stop):
+                m = marked[q]
                 if (x[i] - x[m]) ** 2 + (y[i] - y[m]) ** 2 <= r2:
                     out[a] = True
                     break

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from gib_ros.core import Container, Simulator, gravity_from_quaternion, quaternion_from_tilt
 from gib_ros.core import ts_search
@@ -311,8 +311,11 @@ def test_a_ts_with_nowhere_to_put_the_material_changes_nothing():
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2 ** 32 - 1), many=st.booleans(), radius=st.floats(0.0, 0.08))
+@example(seed=7, many=False, radius=math.inf)       # every row in reach
+@example(seed=7, many=False, radius=0.03)           # a radius of whole cells
 def test_within_is_the_exact_disc_or_a_square_that_holds_it(seed, many, radius):
-    """ts_search.within: few pairs, exactly "a marked cell within radius"; many pairs, the
+    """ts_search.within: few pairs, exactly "a marked cell within radius" (it bisects for
+    the rows a disc can reach: that must not lose one); many pairs, the
     enclosing square of the summed-area table, which holds the disc (it errs on the side
     of waiting) and reaches no further than one cell past the square of the radius."""
     scene = Scene.from_dict({"container": {"shape": "polygon", "vertices": [
