@@ -13,7 +13,7 @@ bare bottom, tan(tilt); a small-slope reading for the GIB's own surface).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -66,14 +66,18 @@ def quaternion_from_tilt(roll_deg: float, pitch_deg: float) -> tuple:
     return (sr * cp, cr * sp, -sr * sp, cr * cp)
 
 
-@dataclass(frozen=True, eq=False)
-class Orientation:
+class Orientation(NamedTuple):
     """The container's orientation as the physics uses it (fixed while gravity is).
 
     ``gravity``: unit gravity in the container frame; ``up`` = -gravity; ``b``: bottom
     elevation of the inside cells (m, cell vector, read-only) or None when level or tipped;
     ``b_slope``: |grad b| = tan(tilt); ``tipped``: on its side or upside down (past
-    TIPPED_OVER_DEG), when everything pours out.
+    TIPPED_OVER_DEG), when everything pours out; ``u``: ``up`` as three Python floats
+    (u_x, u_y, u_z), for the stages' arithmetic (several times faster than numpy scalars').
+
+    Immutable, and equal only to itself (a new gravity is a new Orientation; arrays have
+    no one truth value to compare): a named tuple, which is built in a third of a frozen
+    dataclass's time, once a frame while the container tilts.
     """
 
     gravity: np.ndarray
@@ -81,26 +85,32 @@ class Orientation:
     b: np.ndarray | None
     b_slope: float
     tipped: bool
+    u: tuple
+
+    __eq__ = object.__eq__
+    __ne__ = object.__ne__
+    __hash__ = object.__hash__
 
     def differs_from(self, g) -> bool:
         """Whether unit gravity ``g`` differs from this one (by more than 1e-12 a component)."""
-        return bool(abs(g[0] - self.gravity[0]) > 1e-12 or abs(g[1] - self.gravity[1]) > 1e-12
-                    or abs(g[2] - self.gravity[2]) > 1e-12)
+        gx, gy, gz = vector_floats(g)
+        ux, uy, uz = self.u
+        return abs(gx + ux) > 1e-12 or abs(gy + uy) > 1e-12 or abs(gz + uz) > 1e-12
 
 
 def orient(g, cells) -> Orientation:
     """The orient stage (§II.B): unit gravity ``g`` (container frame) -> the tilted bottom
     b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`)."""
     up = -g
-    u = _up_unless_tipped(g)
-    if u is None:
-        return Orientation(gravity=g, up=up, b=None, b_slope=0.0, tipped=True)
+    u = vector_floats(up)
+    if u[2] <= _COS_TIPPED_OVER:
+        return Orientation(g, up, None, 0.0, True, u)
     sin_a = math.hypot(u[0], u[1])
     if sin_a < 1e-12:                     # level: phi = h, skip the additions
-        return Orientation(gravity=g, up=up, b=None, b_slope=0.0, tipped=False)
+        return Orientation(g, up, None, 0.0, False, u)
     b = _cell_plane(u, cells)
     b.setflags(write=False)
-    return Orientation(gravity=g, up=up, b=b, b_slope=sin_a / u[2], tipped=False)
+    return Orientation(g, up, b, sin_a / u[2], False, u)
 
 
 def tilt_from_gravity(g) -> tuple:
