@@ -566,7 +566,17 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
     epoch = state[2]
     found = 0
     n = where.size if mode == WAKE_GIVEN else h.size
-    for p in range(n):
+    start = 0
+    if mode == WAKE_CHANGED:             # most often nothing changed: skip to the first
+        while start < n:                 # block of 64 cells in which one did, counting
+            stop = min(start + 64, n)    # in a loop without branches (a fifth of the
+            diff = 0                     # time the loop below takes a cell)
+            for i in range(start, stop):
+                diff += h[i] != snap[i]
+            if diff:
+                break
+            start = stop
+    for p in range(start, n):
         i = where[p] if mode == WAKE_GIVEN else p
         over = mode == WAKE_GIVEN
         changed = False
