@@ -19,6 +19,11 @@ walls, fried rice, level): ``spike`` (3e-4 m^3 on the centre cell(s), settles in
   from the same initial heights. ``frames``: its iterations; ``seconds``: the wall time of
   the call.
 
+A settle that takes under REPEAT_BELOW_S of wall time is run REPEATS times, by either model,
+and ``seconds`` is the fastest run's (``runs``: how many ran; each run starts from the same
+heights and ends in the same field): a 7 ms settle is as short as a burst of the host's
+other work.
+
 Both are measured against the analytic least-motion equilibrium
 (:mod:`gib_ros.eval.equilibria`) by :func:`gib_ros.bench.physics.equilibrium_measures`:
 ``l1`` (L1 / volume), ``steepest_deg`` (8 neighbours, level; the angle of repose is 40 deg),
@@ -43,11 +48,31 @@ QUICK_GRIDS = (64,)
 DT = 1.0 / 60.0             # s, the default model's frames
 MAX_SETTLE_S = 20.0         # simulated seconds the default model gets
 MODELS = ("default", "reference")
+#: A run shorter than REPEAT_BELOW_S (s) is repeated, REPEATS runs in all, and its seconds
+#: are the fastest run's (both models alike): on this shared host one 7 ms settle of the
+#: default on 64^2 took from 7 to 13 ms from run to run, as long as a burst of other work.
+REPEAT_BELOW_S = 1.0
+REPEATS = 5
+
+
+def _settle_once(model: str, pan: dict, init, c, angle: float) -> tuple:
+    """(wall seconds, settled heights, frames or iterations, settled) of one settle of
+    ``init`` in ``pan`` (container ``c``) by ``model``, "default" or "reference"."""
+    sim = Simulator({**pan, "initial": init})
+    if model == "default":
+        t0 = time.perf_counter()
+        t = settle_level(sim, DT, MAX_SETTLE_S)
+        seconds = time.perf_counter() - t0
+        return seconds, sim.heights, int(round(t / DT)), bool(sim.settled)
+    h0 = np.array(sim.heights)
+    t0 = time.perf_counter()
+    h, iterations, settled = settle(h0, c.mask, c.resolution, angle, wall_height=c.wall_height)
+    return time.perf_counter() - t0, h, iterations, settled
 
 
 def settle_rows(grids=GRIDS, models=MODELS, log=None) -> list:
     """One row per grid, scene and model (module docstring): {"scene", "cells", "model",
-    "frames", "seconds", "steepest_deg", "l1", "symmetry", "settled"}."""
+    "frames", "seconds", "runs", "steepest_deg", "l1", "symmetry", "settled"}."""
     warm_up()
     angle = Scene.from_dict({}).material.angle_of_repose_deg
     tiny = np.ones((4, 4))                  # compile (or load) the reference's kernels too
@@ -59,21 +84,14 @@ def settle_rows(grids=GRIDS, models=MODELS, log=None) -> list:
         for scene, eq_name in SCENES.items():
             init, ref = equilibrium_case(eq_name, c, angle)
             for model in models:
-                sim = Simulator({**pan, "initial": init})
-                if model == "default":
-                    t0 = time.perf_counter()
-                    t = settle_level(sim, DT, MAX_SETTLE_S)
-                    seconds = time.perf_counter() - t0
-                    h, frames, settled = sim.heights, int(round(t / DT)), bool(sim.settled)
-                else:
-                    h0 = np.array(sim.heights)
-                    t0 = time.perf_counter()
-                    h, frames, settled = settle(h0, c.mask, c.resolution, angle,
-                                                wall_height=c.wall_height)
-                    seconds = time.perf_counter() - t0
+                runs = []                   # (seconds, heights, frames, settled) of each run
+                while not runs or (len(runs) < REPEATS and runs[0][0] < REPEAT_BELOW_S):
+                    runs.append(_settle_once(model, pan, init, c, angle))
+                seconds = min(r[0] for r in runs)
+                _, h, frames, settled = runs[-1]
                 rows.append({"scene": scene, "cells": c.n_cells, "model": model,
                              "frames": int(frames), "seconds": seconds, "settled": bool(settled),
-                             **equilibrium_measures(h, ref, c)})
+                             "runs": len(runs), **equilibrium_measures(h, ref, c)})
                 if log:
                     r = rows[-1]
                     log(f"settle {scene:6s} {n:3d}^2 {model:9s}: {r['frames']:6d} "

@@ -32,7 +32,7 @@ def test_gib_bench_json_has_the_tool_row(capsys):
 
 
 def test_settle_rows_cover_the_scenes_models_and_quick_grid(capsys):
-    from gib_ros.bench.settle_speed import QUICK_GRIDS, SCENES
+    from gib_ros.bench.settle_speed import QUICK_GRIDS, REPEAT_BELOW_S, REPEATS, SCENES
     assert cli.main(["--json", "--quick", "--no-table", "--settle"]) == 0
     rows = json.loads(capsys.readouterr().out)["settle"]
     assert {(r["scene"], r["cells"], r["model"]) for r in rows} == {
@@ -43,6 +43,9 @@ def test_settle_rows_cover_the_scenes_models_and_quick_grid(capsys):
         for key in ("seconds", "steepest_deg", "l1"):
             assert isinstance(r[key], float) and math.isfinite(r[key]) and r[key] >= 0.0
         assert 0.0 < r["steepest_deg"] < 90.0 and r["l1"] < 1.0
+        # a short settle is timed as the fastest of REPEATS runs, a long one once
+        assert (r["runs"] == REPEATS
+                or (r["runs"] == 1 and r["seconds"] >= REPEAT_BELOW_S)), r
 
 
 def test_large_pan_figures(monkeypatch, capsys):
