@@ -440,17 +440,17 @@ class TSCollapse:
             self._found)
         if n_found == 0:
             return []
-        found = self._found[:n_found]
-        apexes, reach = found[:, :ts_search.FOUND_REACH], found[:, ts_search.FOUND_REACH]
-        # a frame judges a handful of candidates (MAX_DECISIONS_PER_FRAME): Python numbers
+        # a frame judges a handful of candidates (MAX_DECISIONS_PER_FRAME): Python numbers,
+        # one list per candidate (the FOUND_ columns)
+        rows = self._found[:n_found].tolist()
         limit = 1.0 - self.ratio_tolerance
-        judged = list(zip(found[:, ts_search.FOUND_RATIO].tolist(),
-                          found[:, ts_search.FOUND_V_GIB].tolist()))
+        judged = [(r[ts_search.FOUND_RATIO], r[ts_search.FOUND_V_GIB]) for r in rows]
         unstable = [k for k, (ratio, v_gib) in enumerate(judged) if ratio < limit and v_gib > 0.0]
         if not unstable:
             return []
-        areas = {k: self._cone(apexes[k], reach[k], b, tan_repose)
-                 for k in range(apexes.shape[0])}
+        apexes = self._found[:n_found, :ts_search.FOUND_REACH]
+        areas = {k: self._cone(apexes[k], rows[k][ts_search.FOUND_REACH], b, tan_repose)
+                 for k in range(n_found)}
         # what the stable cones of this frame stand on, kept by every collapse (a cone's
         # cells are distinct, so one fancy assignment takes the maximum)
         stable = None
@@ -468,7 +468,7 @@ class TSCollapse:
         events = []
         surfaces = 0
         frames = self.frames_per_collapse(dt)
-        for level in _levels([apexes[k, 2] for k in unstable], unstable,
+        for level in _levels([rows[k][2] for k in unstable], unstable,
                              ts_search.level_tolerance(phi)):
             if surfaces >= MAX_SURFACES_PER_FRAME:
                 break                    # the budget ends between two levels
@@ -480,7 +480,7 @@ class TSCollapse:
                 if any(masks[j][cells].any() for j in level if j != k):
                     continue             # overlaps an equal one: neither goes first (symmetry)
                 surfaces += 1
-                x, y, z, h_apex = apexes[k].tolist()
+                x, y, z, h_apex = rows[k][:ts_search.FOUND_REACH]
                 ratio, v_gib = judged[k]
                 if self.surface_shape == "gaussian":
                     delta = self.gaussian_surface((x, y), h_apex, ratio, v_gib)
