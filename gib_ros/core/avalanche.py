@@ -115,7 +115,7 @@ import numpy as np
 
 from .compiled import njit
 from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS
-from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom,
+from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom, tipped_over,
                       unit_gravity)
 
 #: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated on a column of H = R = 3 cm
@@ -220,7 +220,7 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
     u = unit_gravity(up)
     dx = _positive("dx", dx)
     tan_t = _positive("tan_repose", tan_repose)
-    if u[2] <= math.cos(math.radians(TIPPED_OVER_DEG)):
+    if tipped_over(u[2]):
         raise ValueError(f"up: the container is tipped over (tilt past {TIPPED_OVER_DEG} deg), "
                          f"there is no bottom to rest on; got {tuple(up)!r}")
     out = np.empty(len(_OFFSETS))

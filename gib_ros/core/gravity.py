@@ -103,7 +103,7 @@ def orient(g, cells) -> Orientation:
     b of the cells (``cells``: :class:`gib_ros.core.container.CellVectors`)."""
     up = -g
     u = vector_floats(up)
-    if u[2] <= _COS_TIPPED_OVER:
+    if tipped_over(u[2]):
         return Orientation(g, up, None, 0.0, True, u)
     sin_a = math.hypot(u[0], u[1])
     if sin_a < 1e-12:                     # level: phi = h, skip the additions
@@ -159,6 +159,12 @@ def _cell_plane(u, cells):
 _COS_TIPPED_OVER = math.cos(math.radians(TIPPED_OVER_DEG))
 
 
+def tipped_over(u_z: float) -> bool:
+    """Whether a container whose unit up has z component ``u_z`` is on its side or upside
+    down (tilted past TIPPED_OVER_DEG): the one test of it."""
+    return u_z <= _COS_TIPPED_OVER
+
+
 def vector_floats(v) -> tuple:
     """The 3 components of a vector (a numpy array or a sequence) as Python floats: their
     arithmetic is several times faster than numpy scalars', and the frame's stages do it
@@ -169,7 +175,7 @@ def vector_floats(v) -> tuple:
 def _up_unless_tipped(g):
     """(u_x, u_y, u_z) floats of u = -g for unit gravity ``g``; None if tipped over."""
     gx, gy, gz = vector_floats(g)
-    if -gz <= _COS_TIPPED_OVER:
+    if tipped_over(-gz):
         return None
     return -gx, -gy, -gz
 
