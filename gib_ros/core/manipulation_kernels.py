@@ -47,6 +47,9 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     weight = (weight0, weight1)
     steepest = (steepest0, steepest1)
     total = courant0 + (courant1 if n_axes == 2 else 0.0)
+    # an axis' share of a column's outflow onto a held one (a division per cell took a
+    # fifth of a substep)
+    held = (courant0 / total, courant1 / total)
 
     def neighbour(a, i):                 # the downhill neighbour along axis a (i: a wall)
         k = stencil[axes[a], i]
@@ -78,7 +81,7 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                 if drop > threshold[a]:          # the surface falls faster than friction
                     q = weight[a] * hi if film else courant[a] * hi
                     if not free[k]:              # the one in front is held: no more than
-                        q = min(q, max(0.0, 0.5 * (hi - h[k])) * courant[a] / total)  # levels
+                        q = min(q, max(0.0, 0.5 * (hi - h[k])) * held[a])  # levels
                 if drop > steepest[a]:           # steeper than repose: runs down over it
                     q = max(q, min(courant[a] * hi, 0.5 * (drop - steepest[a])))
                 if q < negligible:
