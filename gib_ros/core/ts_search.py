@@ -7,7 +7,8 @@ paper's equations); this module holds the loops it runs every frame, compiled wi
 * :func:`steep_and_candidates`: one pass over the cells (§III.C, eqs. 2 and 3, and the
   steepness test that skips a frame in which no cone can be under-filled);
 * :func:`within`: does a cell set hold a cell within a radius of each candidate;
-* :func:`reduce_candidates`: the greedy cone-of-repose reduction (§III.D);
+* :func:`reduce_candidates`: the greedy cone-of-repose reduction (§III.D), which sorts only
+  the highest candidates (:func:`highest`);
 * :func:`judge`: R = V_GIB / V_p of each final candidate (§III.E, eq. 5), only over the
   cells its area can reach;
 * :func:`cone_and_radius`: the cone of one apex (for the collapse area and its surface);
@@ -31,7 +32,7 @@ import numpy as np
 from .compiled import njit
 
 
-@njit
+@njit(inline="always")
 def _distance(ax, ay, bx, by):
     """The distance (m) between two points (m) of the container's plane, sqrt(dx^2 + dy^2):
     a pan's coordinates are far from overflow and underflow, and math.hypot's care for them
@@ -76,7 +77,7 @@ def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_r
     return cand[:count], steep[:n_steep]
 
 
-@njit
+@njit(inline="always")
 def _first_at_or_above(marked, rows, row):
     """The first position in ``marked`` (cell indices, rows ascending) whose row is at least
     ``row`` (marked.size if none)."""
@@ -99,7 +100,8 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
     enclosing squares from one summed-area table, O(1) a candidate (the square holds the
     disc, so this errs towards True)."""
     out = np.empty(idx.size, dtype=np.bool_)
-    out[:] = False
+    for a in range(idx.size):
+        out[a] = False
     if idx.size * marked.size <= 20_000:
         for a in range(idx.size):
             i = idx[a]
@@ -116,7 +118,9 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
                     break
         return out
     table = np.empty((ny + 1, nx + 1))
-    table[:] = 0.0
+    for r in range(ny + 1):
+        for c in range(nx + 1):
+            table[r, c] = 0.0
     for m in marked:
         table[rows[m] + 1, cols[m] + 1] = 1.0
     for r in range(1, ny + 1):
@@ -132,7 +136,7 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
     return out
 
 
-@njit
+@njit(inline="always")
 def level_tolerance(z) -> float:
     """Heights (m) closer than this count as one level (round-off of the potential)."""
     top = 1.0
@@ -142,7 +146,7 @@ def level_tolerance(z) -> float:
     return 1e-9 * top
 
 
-@njit
+@njit(inline="always")
 def budget_cut(zs, budget, tie, most):
     """How many of the candidates ``zs`` (sorted high to low) a frame takes when it takes
     about ``budget``: never part of a level (equal candidates are all taken or all left, so a
@@ -189,18 +193,70 @@ def stable_order(key, idx, sign):
     return a
 
 
+#: Bins of the histogram with which :func:`highest` finds the top of many candidates.
+HIGHEST_BINS = 1024
+
+
+@njit(inline="always")
+def highest(key, idx, keep):
+    """The entries of ``idx`` whose ``key`` is among the ``keep`` highest, ties included,
+    in their given order: an upper set (every entry left out is lower than every one kept),
+    so a stable sort of it begins as the stable sort of all of ``idx`` does, for ``keep``
+    entries at least. One histogram of the keys over HIGHEST_BINS bins, O(n): the bins from
+    the top down until they hold ``keep`` entries (all of ``idx`` when the keys are equal).
+    Plain loops: each numpy routine here would be another compile at a cold start."""
+    n = idx.size
+    if keep >= n:
+        return idx
+    lo = key[idx[0]]
+    hi = lo
+    for k in range(n):
+        z = key[idx[k]]
+        if z < lo:
+            lo = z
+        if z > hi:
+            hi = z
+    if not hi > lo:
+        return idx
+    scale = HIGHEST_BINS / (hi - lo)
+    count = np.empty(HIGHEST_BINS + 1, dtype=np.int64)
+    for j in range(HIGHEST_BINS + 1):
+        count[j] = 0
+    for k in range(n):                    # a monotone bin of the key: higher, never lower
+        count[int((key[idx[k]] - lo) * scale)] += 1
+    first = HIGHEST_BINS
+    total = count[first]
+    while total < keep:
+        first -= 1
+        total += count[first]
+    out = np.empty(total, dtype=np.int64)
+    q = 0
+    for k in range(n):
+        if int((key[idx[k]] - lo) * scale) >= first:
+            out[q] = idx[k]
+            q += 1
+    return out
+
+
 @njit
 def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
     """Final vertex candidates, highest first (§III.D): rows (x m, y m, phi_apex m, h_apex
     m). Greedy in the paper's order: each kept candidate drops those inside its cone (apex
     at its top, slope tan_repose); level candidates within reach of each other join into one,
     at their centroid. At most ``budget`` candidates (whole levels, :func:`budget_cut`) are
-    looked at; after ``limit`` kept ones the search stops at the next level boundary."""
-    order = stable_order(phi, idx, -1.0)            # highest first
+    looked at; after ``limit`` kept ones the search stops at the next level boundary.
+
+    Only the ``most`` + 1 highest can matter (the cut takes at most ``most``, and looks one
+    further for a level boundary), so only they are sorted (:func:`highest`; a large pan
+    has tens of thousands of candidates); the level tolerance is that of all of them."""
     zs = np.empty(idx.size)
     for k in range(idx.size):
-        zs[k] = phi[order[k]]
+        zs[k] = phi[idx[k]]
     tie = level_tolerance(zs)
+    order = stable_order(phi, highest(phi, idx, most + 1), -1.0)    # highest first
+    zs = np.empty(order.size)
+    for k in range(order.size):
+        zs[k] = phi[order[k]]
     m = budget_cut(zs, budget, tie, most)
     zs = zs[:m]
     hs = np.empty(m)
@@ -211,7 +267,8 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
         xs[k] = x[order[k]]
         ys[k] = y[order[k]]
     alive = np.empty(m, dtype=np.bool_)
-    alive[:] = True
+    for k in range(m):
+        alive[k] = True
     group = np.empty(m, dtype=np.bool_)            # cleared for each kept candidate
     stack = np.empty(m, dtype=np.int64)
     kept = np.empty((m, 4))
@@ -222,7 +279,8 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
         if n_kept >= limit and zs[k] < kept[n_kept - 1, 2] - tie:
             break                                   # the budget ends between two levels
         # the connected component of k among alive level candidates within reach
-        group[:] = False
+        for i in range(m):
+            group[i] = False
         group[k] = True
         stack[0] = k
         top = 1
@@ -262,10 +320,14 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
         kept[n_kept, 2] = zs[k]
         kept[n_kept, 3] = sh / count
         n_kept += 1
-    return kept[:n_kept].copy()
+    out = np.empty((n_kept, 4))
+    for k in range(n_kept):
+        for c in range(4):
+            out[k, c] = kept[k, c]
+    return out
 
 
-@njit
+@njit(inline="always")
 def _box(ax, ay, reach, x0, y0, dx, ny, nx):
     """Rows and columns [r0, r1) x [c0, c1) of the grid within ``reach`` m of (ax, ay)."""
     if not reach < 1e30:
@@ -277,7 +339,7 @@ def _box(ax, ay, reach, x0, y0, dx, ny, nx):
     return r0, max(r1, r0), c0, max(c1, c0)
 
 
-@njit
+@njit(inline="always")
 def _cone_over_bottom(d, az, tan_repose, b_i, rim, wall_height):
     """The height (m) of the cone of apex potential ``az`` above the bottom ``b_i`` at the
     distance ``d`` (m) from its apex, cut at ``wall_height`` on a ``rim`` cell; <= 0 where
@@ -373,8 +435,12 @@ def cone_apex(c, floor, cap, total):
     for i in range(points.size):
         order[i] = i
     order = stable_order(points, order, 1.0)
-    points = points[order]
-    change = change[order]
+    sorted_points = np.empty(points.size)
+    sorted_change = np.empty(points.size)
+    for i in range(points.size):
+        sorted_points[i] = points[order[i]]
+        sorted_change[i] = change[order[i]]
+    points, change = sorted_points, sorted_change
     goal = total - 1e-15 * max(abs(total), 1.0)
     f = f0
     slope = 0.0
@@ -471,7 +537,7 @@ def apply_delta(h, cells, delta):
     return taken
 
 
-@njit
+@njit(inline="always")
 def area_radius(h_apex, b_slope, tan_repose):
     """Bound (m) on the radius of each collapse area, where ``gen > b``: h_P / (tan theta -
     |grad b|) per apex height h_P (m), inf if the bottom is as steep as the angle of repose."""
@@ -524,7 +590,10 @@ def find_and_judge(phi, h, b, nb, inv_dist, is_rim, rim_top, busy, has_busy, x, 
         for k in range(idx.size):
             radius[k] = h[idx[k]]
         radius = area_radius(radius, b_slope, tan_repose)
-        keep = within(idx, radius + dx, steep, x, y, rows, cols, ny, nx, dx)
+        reach = np.empty(idx.size)
+        for k in range(idx.size):
+            reach[k] = radius[k] + dx
+        keep = within(idx, reach, steep, x, y, rows, cols, ny, nx, dx)
         count = 0                                  # keep those in place (idx and radius
         for k in range(idx.size):                  # are this call's own arrays)
             if keep[k]:

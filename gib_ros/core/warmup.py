@@ -145,7 +145,8 @@ def warm_up(force: bool = False, parallel: bool | None = None) -> float:
 def helper_pays() -> bool:
     """True when a helper process would shorten :func:`warm_up`: this process may run on
     more than one CPU and some kernel of the core has no entry in numba's cache for its
-    current source (read from numba's cache index; any doubt counts as cached)."""
+    current source (read from numba's cache index; any doubt counts as cached). A kernel
+    inlined into its callers (``inline="always"``) has no entry of its own to look for."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -154,7 +155,8 @@ def helper_pays() -> bool:
         return False
     try:
         return any(not k._cache._cache_file._load_index()
-                   for k in _kernels("gib_ros.core.").values())
+                   for k in _kernels("gib_ros.core.").values()
+                   if k.targetoptions.get("inline") != "always")
     except Exception:  # noqa: BLE001 - numba's cache internals moved: do not guess
         return False
 
