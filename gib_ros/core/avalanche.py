@@ -223,8 +223,14 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
     if tipped_over(u[2]):
         raise ValueError(f"up: the container is tipped over (tilt past {TIPPED_OVER_DEG} deg), "
                          f"there is no bottom to rest on; got {tuple(up)!r}")
+    return pair_thresholds(u, dx, tan_t)
+
+
+def pair_thresholds(up: np.ndarray, dx: float, tan_repose: float) -> np.ndarray:
+    """:func:`repose_thresholds` without its checks, for the frame's stages, whose unit
+    ``up`` (a float64 array, not tipped over), ``dx`` and ``tan_repose`` are known good."""
     out = np.empty(len(_OFFSETS))
-    _thresholds(u, dx, tan_t, _OFFSET_TABLE, out)
+    _thresholds(up, dx, tan_repose, _OFFSET_TABLE, out)
     return out
 
 
@@ -977,4 +983,4 @@ def avalanche_stage(scene, state, dt: float, blocked=None) -> tuple:
 
 
 __all__ = ["Avalanche", "AvalancheState", "COURANT", "FLOW_SPEED_COEFFICIENT", "SETTLE_TOLERANCE",
-           "avalanche_stage", "repose_thresholds"]
+           "avalanche_stage", "pair_thresholds", "repose_thresholds"]

@@ -21,7 +21,7 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     ``use_blocked`` a cell of ``blocked`` and its neighbours read as walls to each other;
     ``courant_a`` (the share of a column that moves on along a in a substep), ``threshold_a``
     (friction drop, m), ``weight_a`` (the axis' share of a film), ``steepest_a`` (the
-    repose drop, m).
+    largest stable drop to that neighbour, m: the avalanche's repose threshold).
 
     A substep visits the cells in ``order``, in which every cell comes after its downhill
     neighbours (:meth:`gib_ros.core.container.CellVectors.downhill_first`), so a column

@@ -26,7 +26,10 @@ force" and that a GIB in a tilted container slides to the lower part (Fig. 2). O
   and then skips.
 * Where the surface falls downhill more steeply than the angle of repose, material runs
   down over the pile in front whether it leans on it or not (half the excess slope a
-  substep): tipped past the angle of repose, a skillet empties over its low rim.
+  substep): tipped past the angle of repose, a skillet empties over its low rim. "More
+  steeply" is the avalanche's criterion for that neighbour pair
+  (:func:`gib_ros.core.avalanche.repose_thresholds`, exact against the current gravity),
+  so the two stages agree on which faces stand.
 * Walls are closed: nothing crosses into a cell outside the polygon. What rises above the
   wall at the rim pours out (:func:`pour_over_rim`) and is counted as spilled.
 
@@ -40,7 +43,7 @@ import math
 
 import numpy as np
 
-from .avalanche import SETTLE_TOLERANCE
+from .avalanche import SETTLE_TOLERANCE, pair_thresholds
 from .gravity import STANDARD_GRAVITY, vector_floats
 from .manipulation_kernels import pour_rim, slide_substeps
 
@@ -143,9 +146,10 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
     Courant share if the column in front moved on or was empty; onto a held one it pours no
     more than levels the two (no overshoot, so a held pile never grows past what feeds it);
     a film under FILM_HEIGHT moves on whole; a surface falling more steeply than the angle
-    of repose runs down over the pile in front, half its excess a substep, held or not;
+    of repose (the avalanche's threshold for the pair) runs down over the pile in front,
+    half its excess a substep, held or not;
     fluxes below SETTLE_TOLERANCE dx stop (the levelling and run limits halve towards 0:
-    what is left is no grain).
+    what is left is no grain). ``up`` must not be tipped over (there is no bottom to slide on).
     """
     return _slide(h, b, cells, dx, up, tan_friction, substeps, tan_repose, blocked)[0]
 
@@ -175,12 +179,19 @@ def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
     def drop(tan, component):            # a slope's drop (m) across one cell of an axis in use
         return dx * tan * component if component > 0.0 else 0.0
 
+    # the repose drop to the axis neighbour: the avalanche's threshold for that pair, so
+    # that the slide runs down no face the avalanche holds stable (the repose slope
+    # projected on the downhill direction ran material down faces of 31 deg against
+    # gravity in a triangular pan held at 50 deg, still draining it after 20 s)
+    repose = (np.full(4, math.inf) if math.isinf(tan_repose)
+              else pair_thresholds(np.asarray(up, dtype=np.float64), dx, tan_repose))
     order = cells.downhill_first(1 if d[0] >= 0 else -1, 1 if d[1] >= 0 else -1)
     moved, changed = slide_substeps(
         h, b, cells.stencil, order, blocked if use_blocked else _no_block(cells.n), use_blocked,
         axis_x, axis_y, SLIDE_COURANT * ax / share, SLIDE_COURANT * ay / share,
         drop(tan_friction, ax), drop(tan_friction, ay), ax / share, ay / share,
-        drop(tan_repose, ax), drop(tan_repose, ay), n_sub, FILM_HEIGHT, SETTLE_TOLERANCE * dx)
+        repose[axis_x] if axis_x >= 0 else 0.0, repose[axis_y] if axis_y >= 0 else 0.0, n_sub,
+        FILM_HEIGHT, SETTLE_TOLERANCE * dx)
     return float(moved), bool(changed)
 
 

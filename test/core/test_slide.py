@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from gib_ros.core import Scene, SimState
-from gib_ros.core.avalanche import SETTLE_TOLERANCE
+from gib_ros.core.avalanche import SETTLE_TOLERANCE, repose_thresholds
 from gib_ros.core.gravity import (STANDARD_GRAVITY, gravity_from_quaternion, orient,
                                   quaternion_from_tilt)
 from gib_ros.core.manipulation_ts import (FILM_HEIGHT, MAX_SLIDE_SPEED, SLIDE_COURANT, slide,
@@ -225,3 +225,44 @@ def test_nothing_climbs_and_volume_is_kept(seed, roll, pitch, dt, speed):
         assert np.all(state.h >= 0.0) and abs(state.h.sum() - v0) <= 1e-12 * max(v0, 1e-300)
         assert (state.h + b)[state.h > 0].max(initial=-np.inf) <= phi_max + 1e-12
         assert potential_energy(state.h, b) <= energy + 1e-15
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), tilt=st.floats(0.5, 75.0), azimuth=st.floats(0.0, 360.0),
+       relief=st.floats(0.05, 3.0))
+def test_the_slide_runs_down_only_what_the_avalanche_holds_over_threshold(
+        seed, tilt, azimuth, relief):
+    """With the bottom's friction out of the way (tan mu huge: no column slides), a slide
+    substep moves material iff some column passes its axis neighbour by more than the
+    avalanche's repose threshold for that pair (repose_thresholds, exact against the
+    current gravity), by a flux above the negligible one. Its own reading, the repose slope
+    projected on the downhill direction, ran material down faces of 31 deg against gravity
+    at the low corner of a pan tilted 50 deg off its axes, and the pile never came to rest."""
+    sc = scene(0.005)
+    cells, dx = sc.container.cells, sc.container.resolution
+    rng = np.random.default_rng(seed)
+    a, p = math.radians(tilt), math.radians(azimuth)
+    g = np.array([math.sin(a) * math.cos(p), math.sin(a) * math.sin(p), -math.cos(a)])
+    o = orient(g, cells)
+    h = np.where(rng.random(cells.n) < 0.8, rng.uniform(0.0, relief * dx, cells.n), 0.0)
+    tan_t = sc.material.tan_repose
+    thr = repose_thresholds(o.up, dx, tan_t)
+    d = -o.up[:2] / math.hypot(*o.up[:2])
+    axes = [(0 if d[0] > 0 else 1, abs(d[0])), (2 if d[1] > 0 else 3, abs(d[1]))]
+    share = abs(d[0]) + abs(d[1])
+    negligible = SETTLE_TOLERANCE * dx
+    phi = h + o.b
+    fluxes = []                           # the first flux each pair would give (no margin)
+    for axis, component in axes:
+        if component == 0.0:
+            continue
+        k = cells.stencil[axis]
+        e = phi - phi[k] - thr[axis]
+        q = np.minimum(SLIDE_COURANT * component / share * h, 0.5 * e)
+        fluxes.append(q[(k != np.arange(cells.n)) & (h > 0.0) & (e > 0.0)])
+    fluxes = np.concatenate(fluxes)
+    assume(not np.any(np.abs(fluxes - negligible) < 1e-9 * negligible))   # no tie
+    before = h.copy()
+    moved = slide(h, o.b, cells, dx, o.up, 1e9, 1, tan_t)
+    assert (moved > 0.0) == bool(np.any(fluxes >= negligible))
+    assert (moved > 0.0) == (not np.array_equal(h, before))
