@@ -3,8 +3,9 @@
 Run: ``python -m gib_ros.bench.physics [--quick] [--json]`` (or ``gib_bench --physics``).
 
 Every run drives one method (:data:`gib_ros.eval.stability.METHODS`) on one initial scene
-of the default skillet through a tilt that ramps up over 0.5 s, is held until the GIB
-settles, and ramps back (:func:`gib_ros.eval.stability.classify`), and checks:
+of the default skillet (or of a triangular, square or hexagonal pan, :data:`POLYGONS`)
+through a tilt that ramps up over 0.5 s, is held until the GIB settles, and ramps back
+(:func:`gib_ros.eval.stability.classify`), and checks:
 
 * no settled face steeper than the angle of repose + SLOPE_TOL_DEG against the gravity it
   settled under (8-neighbour pairs; under the held tilt and back on the level);
@@ -13,13 +14,15 @@ settles, and ramps back (:func:`gib_ros.eval.stability.classify`), and checks:
 * on the level, the potential energy never rises.
 
 The grid: initial piles with flanks of 45, 70 and 89 deg, cylinders of aspect 0.3, 1 and
-3, a cliff, a notch, a random layer and a spike; tilts of 0 to 70 deg; 317 to 16,000
-vertices; dt 1/240 to 1/5 s (:func:`runs` lists the combinations).
+3, a cliff, a notch, a random layer and a spike; tilts of 0 to 70 deg about y on the
+skillet, and of 25 and 50 deg towards two directions off the grid's axes on the polygons;
+317 to 16,000 vertices; dt 1/240 to 1/5 s (:func:`runs` lists the combinations).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 import numpy as np
@@ -37,6 +40,13 @@ SCENES = {
     "noise": ("noise", 0.01), "spike": ("spike", None),
 }
 TILTS_DEG = (0.0, 25.0, 45.0, 70.0)
+#: Containers beside the default skillet: regular polygons of POLYGON_RADIUS (m) from the
+#: centre to a corner, turned so that no wall runs along a grid axis; name -> (corners,
+#: turn in deg).
+POLYGONS = {"triangle": (3, 10.0), "square": (4, 20.0), "hexagon": (6, 5.0)}
+POLYGON_RADIUS = 0.14
+#: Downhill directions off the grid's axes (deg from +x towards +y) of the polygon runs.
+AZIMUTHS_DEG = (37.0, 115.0)
 VERTICES = (317, 1343, 4000, 16000)
 DTS = (1.0 / 240.0, 1.0 / 60.0, 1.0 / 5.0)
 VOLUME = 3e-4          # m^3 of the pile and spike presets
@@ -59,17 +69,34 @@ def initial(name, container):
     return {"heights": scenes.noise(container, p)}
 
 
+def container_spec(shape: str) -> dict:
+    """The ``container`` entry of a scene dict: {} for the default skillet, else the regular
+    polygon ``shape`` of :data:`POLYGONS`."""
+    if shape == "skillet":
+        return {}
+    corners, turn = POLYGONS[shape]
+    angles = [math.radians(turn) + 2.0 * math.pi * k / corners for k in range(corners)]
+    return {"container": {"shape": "polygon", "vertices": [
+        [POLYGON_RADIUS * math.cos(a), POLYGON_RADIUS * math.sin(a)] for a in angles]}}
+
+
 def runs(quick: bool = False):
-    """(vertices, scene, tilt_deg, dt) of every run: all scenes and tilts at 317 and 1,343
-    vertices and dt 1/60 s; every dt at 1,343 vertices (tilts 0 and 45); the finer grids at
-    tilts 0 and 45 for a few scenes. ``quick``: a handful."""
+    """(vertices, scene, tilt_deg, dt, shape, azimuth_deg) of every run: on the skillet, all
+    scenes and tilts (about y) at 317 and 1,343 vertices and dt 1/60 s; every dt at 1,343
+    vertices (tilts 0 and 45); the finer grids at tilts 0 and 45 for a few scenes; on each
+    polygon, a few scenes tilted 25 and 50 deg towards each of AZIMUTHS_DEG at the cell size
+    of 1,343 vertices. ``quick``: a handful."""
+    dt60 = 1.0 / 60.0
     if quick:
-        return [(317, s, t, 1.0 / 60.0) for s in ("cylinder0.3", "cliff") for t in (0.0, 45.0)]
-    out = [(n, s, t, 1.0 / 60.0) for n in VERTICES[:2] for s in SCENES for t in TILTS_DEG]
-    out += [(1343, s, t, dt) for dt in DTS if dt != 1.0 / 60.0 for s in SCENES
-            for t in (0.0, 45.0)]
-    out += [(n, s, t, 1.0 / 60.0) for n in VERTICES[2:]
+        return [(317, s, t, dt60, "skillet", 0.0) for s in ("cylinder0.3", "cliff")
+                for t in (0.0, 45.0)] + [(317, "pile89", 50.0, dt60, "triangle", 115.0)]
+    out = [(n, s, t, dt60) for n in VERTICES[:2] for s in SCENES for t in TILTS_DEG]
+    out += [(1343, s, t, dt) for dt in DTS if dt != dt60 for s in SCENES for t in (0.0, 45.0)]
+    out += [(n, s, t, dt60) for n in VERTICES[2:]
             for s in ("pile89", "cylinder0.3", "cylinder3", "cliff", "noise") for t in (0.0, 45.0)]
+    out = [r + ("skillet", 0.0) for r in out]
+    out += [(1343, s, t, dt60, shape, az) for shape in POLYGONS for az in AZIMUTHS_DEG
+            for s in ("pile89", "cylinder3", "cliff", "noise") for t in (25.0, 50.0)]
     return out
 
 
@@ -78,15 +105,17 @@ def run_physics(method: str = "default", quick: bool = False, log=None) -> list:
     "vertices", "scene", "tilt_deg", "dt"."""
     say = log or (lambda *_: None)
     rows = []
-    for n, name, tilt, dt in runs(quick):
+    for n, name, tilt, dt, shape, azimuth in runs(quick):
         dx = resolution_for_vertices(n)[0]
-        probe = Scene.from_dict({"resolution": dx, "initial": {"preset": "none"}}).container
-        sim = Simulator({**METHODS[method], "resolution": dx, "initial": initial(name, probe)})
-        r = classify(sim, dt=dt, tilt_deg=tilt)
+        pan = {**container_spec(shape), "resolution": dx}
+        probe = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
+        sim = Simulator({**METHODS[method], **pan, "initial": initial(name, probe)})
+        r = classify(sim, dt=dt, tilt_deg=tilt, azimuth_deg=azimuth)
         r.update({"method": method, "vertices": sim.container.n_cells, "scene": name,
-                  "tilt_deg": tilt, "dt": dt})
+                  "tilt_deg": tilt, "dt": dt, "shape": shape, "azimuth_deg": azimuth})
         rows.append(r)
-        say(f"{method:8s} {n:6d} {name:12s} tilt {tilt:4.0f} dt {dt:.4f}: {r['label']:11s} "
+        say(f"{method:8s} {shape:8s} {n:6d} {name:12s} tilt {tilt:4.0f} to {azimuth:3.0f} "
+            f"dt {dt:.4f}: {r['label']:11s} "
             f"held {r['held_slope_deg'] or 0:5.1f} level {r['max_slope_deg']:5.1f} deg, "
             f"settled in {r['settle_s']:.2f} s, {r['seconds']:.1f} s wall")
     return rows

@@ -49,17 +49,20 @@ def collapse_model_of(method) -> str:
     return METHODS[method].get("collapse_model", DEFAULTS["collapse_model"])
 
 
-def tilt_gravity(deg):
-    """Unit gravity in the container frame for a tilt of deg about the y axis (downhill +x)."""
-    a = math.radians(deg)
-    return (math.sin(a), 0.0, -math.cos(a))
+def tilt_gravity(deg, azimuth_deg=0.0):
+    """Unit gravity in the container frame for a tilt of ``deg`` whose downhill direction on
+    the bottom is ``azimuth_deg`` from +x towards +y (0: a tilt about the y axis, downhill
+    +x)."""
+    a, p = math.radians(deg), math.radians(azimuth_deg)
+    return (math.sin(a) * math.cos(p), math.sin(a) * math.sin(p), -math.cos(a))
 
 
 def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_s=30.0,
-             max_frames=None):
+             max_frames=None, azimuth_deg=0.0):
     """Run ``sim`` through a tilt and label the run (module docstring).
 
-    The tilt of ``tilt_deg`` (deg) about y ramps up over ``ramp_s`` (s) and is held for at
+    The tilt of ``tilt_deg`` (deg), downhill towards ``azimuth_deg`` (:func:`tilt_gravity`;
+    0: about y), ramps up over ``ramp_s`` (s) and is held for at
     least ``hold_s`` (s) and until the simulator settles under it (the steepest face is
     then measured against that gravity: ``held_slope_deg``); then it ramps back to level
     over ``ramp_s`` and the run waits until the simulator settles again (``max_slope_deg``,
@@ -85,7 +88,7 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     def frame(angle):
         """One frame at ``angle``; False once a height is bad."""
         nonlocal frames, worst_drift, pe_rise, prev_pe, prev_level
-        res = sim.step(gravity=tilt_gravity(angle), dt=dt)
+        res = sim.step(gravity=tilt_gravity(angle, azimuth_deg), dt=dt)
         frames += 1
         h = sim.heights
         if not np.all(np.isfinite(h)) or float(h.min()) < -1e-12:
@@ -131,7 +134,7 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     if ok and tilt_deg:
         held_settled, held_moving = settle(tilt_deg, at_least=n_hold)
         if "non-finite" not in flags:
-            held_slope = steepest(tilt_gravity(tilt_deg))
+            held_slope = steepest(tilt_gravity(tilt_deg, azimuth_deg))
         for a in down:
             if frames >= budget or frame(a) is None:
                 break

@@ -8,8 +8,10 @@ from hypothesis.extra.numpy import arrays
 from gib_ros.core import Scene, Simulator
 from gib_ros.eval.metrics import potential_energy
 from gib_ros.eval.reference import relax_step
+from gib_ros.bench.accuracy import resolution_for_vertices
+from gib_ros.bench.physics import container_spec, initial
 from gib_ros.bench.stability import stability_table
-from gib_ros.eval.stability import LABELS, classify
+from gib_ros.eval.stability import LABELS, classify, tilt_gravity
 
 COARSE = 0.026  # m: about 80 cells on the default skillet, keeps the property tests fast
 
@@ -19,6 +21,30 @@ def test_shipped_defaults_are_stable():
     and ends within SLOPE_TOL_DEG of the angle of repose (measured over 8 neighbours)."""
     row = classify(Simulator(Scene.from_dict({})))
     assert row["label"] == "stable", row
+
+
+@pytest.mark.parametrize("azimuth", [0.0, 37.0, 115.0, 250.0])
+def test_a_tilt_goes_downhill_towards_its_azimuth(azimuth):
+    """tilt_gravity(deg, azimuth): unit, tilted deg from -z, its pull on the bottom along
+    (cos azimuth, sin azimuth); azimuth 0 is the tilt about y (downhill +x)."""
+    g = np.array(tilt_gravity(30.0, azimuth))
+    a = np.radians(azimuth)
+    assert np.linalg.norm(g) == pytest.approx(1.0)
+    assert np.degrees(np.arccos(-g[2])) == pytest.approx(30.0)
+    assert g[:2] / np.linalg.norm(g[:2]) == pytest.approx([np.cos(a), np.sin(a)], abs=1e-12)
+
+
+def test_a_triangular_pan_held_past_repose_off_its_axes_comes_to_rest():
+    """A pile in a triangular pan tilted 50 deg towards 115 deg (the physics check's polygon
+    runs): stable. When the slide judged faces by the repose slope projected on the downhill
+    direction, it ran material down faces of 31 deg against gravity and this pile was still
+    draining over the rim after 29.5 s (no settling)."""
+    dx = resolution_for_vertices(1343)[0]
+    pan = {**container_spec("triangle"), "resolution": dx}
+    probe = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
+    row = classify(Simulator({**pan, "initial": initial("pile89", probe)}), tilt_deg=50.0,
+                   azimuth_deg=115.0)
+    assert row["label"] == "stable" and row["held_settle_s"] < 10.0, row
 
 
 def _level_scene(model, heights):
