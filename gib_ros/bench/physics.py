@@ -212,6 +212,7 @@ def summary(rows) -> dict:
     held = [r["held_slope_deg"] for r in rows if r["held_slope_deg"] is not None]
     return {"runs": len(rows), "labels": labels,
             "steepest_level_deg": max(r["max_slope_deg"] for r in rows),
+            "steepest_level16_deg": max(r["max_slope16_deg"] for r in rows),
             "steepest_held_deg": max(held) if held else None,
             "worst_volume_drift": max(r["volume_drift"] for r in rows),
             "slowest_settle_s": max(r["settle_s"] for r in rows),

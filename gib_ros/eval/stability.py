@@ -68,7 +68,10 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     over ``ramp_s`` and the run waits until the simulator settles again (``max_slope_deg``,
     level). Frames of ``dt`` (s); at most ``max_time_s`` simulated seconds (or
     ``max_frames``) in all. Returns a row dict with "label", "flags" (every failure seen),
-    "frames", "settled", "max_slope_deg", "held_slope_deg" (None without a tilt),
+    "frames", "settled", "max_slope_deg", "max_slope16_deg" (the same back on the level over
+    16 neighbours: the knight moves see an off-axis face's true slope, which the 8 may
+    underrate by up to 1 - cos 22.5 deg; informative, no label reads it), "held_slope_deg"
+    (None without a tilt),
     "held_settled", "held_settle_s" (simulated seconds from the end of the ramp up to the
     last frame that moved under the held tilt), "settle_s" (the same from the end of the
     ramp back, or from the start without a tilt), "volume_drift", "pe_rise" (largest
@@ -140,6 +143,8 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
                 break
     settled, moving = settle(0.0) if "non-finite" not in flags else (False, 0)
     slope = steepest(None) if "non-finite" not in flags else float("nan")
+    slope16 = (max_slope_deg(sim.heights, c.mask, c.resolution, None, stencil=16)
+               if "non-finite" not in flags else float("nan"))
     if "non-finite" not in flags:
         if not settled or held_settled is False:
             flags.add("no settling")
@@ -148,7 +153,8 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
             flags.add("too steep")
     label = next((lab for lab in LABELS[1:] if lab in flags), "stable")
     return {"label": label, "flags": sorted(flags), "frames": frames, "settled": settled,
-            "max_slope_deg": slope, "held_slope_deg": held_slope, "held_settled": held_settled,
+            "max_slope_deg": slope, "max_slope16_deg": slope16, "held_slope_deg": held_slope,
+            "held_settled": held_settled,
             "held_settle_s": held_moving * dt if tilt_deg else None,
             "settle_s": moving * dt, "volume_drift": worst_drift, "pe_rise": pe_rise,
             "seconds": time.perf_counter() - t0}

@@ -64,6 +64,24 @@ def test_max_slope_of_a_ramp_and_of_empty_cells_on_a_tilted_bottom():
     assert max_slope_deg(spike, m, dx, stencil=16) == pytest.approx(45.0)
 
 
+@pytest.mark.parametrize("facing", [0.0, 22.5, 30.0])
+def test_the_knight_moves_see_an_off_axis_face_the_eight_neighbours_underrate(facing):
+    """A plane of 42 deg whose fall line is ``facing`` deg off the x axis: the 16 neighbours
+    read it within 0.1 deg at these headings, the 8 exactly only along an axis or a diagonal;
+    22.5 deg off, they read cos 22.5 deg of its slope (39.75 deg), so a face the avalanche
+    settles there by its 8 pairs can stand at 42.2 deg (eval.stability rows report the 16's
+    figure as max_slope16_deg)."""
+    dx, n = 0.01, 20
+    a, s = math.radians(facing), math.tan(math.radians(42.0))
+    yy, xx = np.mgrid[0:n, 0:n] * dx
+    plane = 1.0 - s * (xx * math.cos(a) + yy * math.sin(a))
+    m = np.ones((n, n), dtype=bool)
+    assert max_slope_deg(plane, m, dx, stencil=16) == pytest.approx(42.0, abs=0.1)
+    eight = max_slope_deg(plane, m, dx)
+    off = math.radians(min(facing, 45.0 - facing))          # to the nearest of the 8
+    assert eight == pytest.approx(math.degrees(math.atan(s * math.cos(off))), abs=1e-9)
+
+
 def test_volume_drift_counts_spill_as_kept():
     assert volume_drift(9e-4, 1e-3, spilled=1e-4) == pytest.approx(0.0)
     assert volume_drift(1.1e-3, 1e-3) == pytest.approx(0.1)
