@@ -246,14 +246,16 @@ def reduce_candidates(phi, h, idx, x, y, tan_repose, limit, budget, most):
     at their centroid. At most ``budget`` candidates (whole levels, :func:`budget_cut`) are
     looked at; after ``limit`` kept ones the search stops at the next level boundary.
 
-    Only the ``most`` + 1 highest can matter (the cut takes at most ``most``, and looks one
-    further for a level boundary), so only they are sorted (:func:`highest`; a large pan
-    has tens of thousands of candidates); the level tolerance is that of all of them."""
+    Only the max(``budget``, ``most``) + 1 highest can matter (the cut looks at the first
+    ``budget``, takes at most ``most``, and looks one further for a level boundary; with
+    fewer than ``budget`` + 1 to look at it would take them all), so only they are sorted
+    (:func:`highest`; a large pan has tens of thousands of candidates); the level tolerance
+    is that of all of them."""
     zs = np.empty(idx.size)
     for k in range(idx.size):
         zs[k] = phi[idx[k]]
     tie = level_tolerance(zs)
-    order = stable_order(phi, highest(phi, idx, most + 1), -1.0)    # highest first
+    order = stable_order(phi, highest(phi, idx, max(budget, most) + 1), -1.0)   # highest first
     zs = np.empty(order.size)
     for k in range(order.size):
         zs[k] = phi[order[k]]

@@ -231,16 +231,18 @@ def test_highest_keeps_an_upper_set_of_at_least_keep_entries_in_their_order(
 @given(st.integers(0, 2**31 - 1), st.integers(1, 400), st.integers(1, 12), st.integers(1, 40),
        st.integers(1, 6))
 def test_reducing_many_candidates_is_reducing_their_highest(seed, n, budget, most, levels):
-    """The reduction sorts only the most + 1 highest candidates (ts_search.highest): it must
-    give what it gives when handed exactly those (numpy's stable sort picks them); the
-    heights are below 1 m, so the level tolerance is that of any of them."""
+    """The reduction sorts only the max(budget, most) + 1 highest candidates
+    (ts_search.highest): it must give what it gives when handed exactly those (numpy's
+    stable sort picks them); the heights are below 1 m, so the level tolerance is that of
+    any of them. (With the most + 1 highest alone, a budget above most took them all: 2
+    apexes of most = 1.)"""
     rng = np.random.default_rng(seed)
     cells = 400
     phi = rng.integers(0, levels, cells) * 0.003 + rng.random(cells) * 0.001 * (levels > 3)
     h = phi + rng.random(cells) * 0.004
     x, y = rng.random(cells) * 0.2, rng.random(cells) * 0.2
     idx = np.sort(rng.choice(cells, n, replace=False)).astype(np.int64)
-    top = np.sort(idx[np.argsort(-phi[idx], kind="stable")[:most + 1]])
+    top = np.sort(idx[np.argsort(-phi[idx], kind="stable")[:max(budget, most) + 1]])
     top = idx[np.isin(idx, top) | (phi[idx] >= phi[top].min())]  # with the ties of the last
     args = (x, y, math.tan(math.radians(40.0)), 3, budget, most)
     assert np.array_equal(ts_search.reduce_candidates(phi, h, idx, *args),
