@@ -80,6 +80,14 @@ def container_spec(shape: str) -> dict:
         [POLYGON_RADIUS * math.cos(a), POLYGON_RADIUS * math.sin(a)] for a in angles]}}
 
 
+def run_simulator(method: str, vertices: int, name: str, shape: str = "skillet"):
+    """A Simulator of ``method`` (a key of METHODS) with initial scene ``name`` on the pan
+    ``shape`` (:func:`container_spec`) at the cell size of ``vertices`` skillet vertices."""
+    pan = {**container_spec(shape), "resolution": resolution_for_vertices(vertices)[0]}
+    probe = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
+    return Simulator({**METHODS[method], **pan, "initial": initial(name, probe)})
+
+
 def runs(quick: bool = False):
     """(vertices, scene, tilt_deg, dt, shape, azimuth_deg) of every run: on the skillet, all
     scenes and tilts (about y) at 317 and 1,343 vertices and dt 1/60 s; every dt at 1,343
@@ -106,10 +114,7 @@ def run_physics(method: str = "default", quick: bool = False, log=None) -> list:
     say = log or (lambda *_: None)
     rows = []
     for n, name, tilt, dt, shape, azimuth in runs(quick):
-        dx = resolution_for_vertices(n)[0]
-        pan = {**container_spec(shape), "resolution": dx}
-        probe = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
-        sim = Simulator({**METHODS[method], **pan, "initial": initial(name, probe)})
+        sim = run_simulator(method, n, name, shape)
         r = classify(sim, dt=dt, tilt_deg=tilt, azimuth_deg=azimuth)
         r.update({"method": method, "vertices": sim.container.n_cells, "scene": name,
                   "tilt_deg": tilt, "dt": dt, "shape": shape, "azimuth_deg": azimuth})

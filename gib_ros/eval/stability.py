@@ -126,8 +126,8 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
                 return True, last_moved
         return False, last_moved
 
-    def steepest(g):
-        return max_slope_deg(sim.heights, c.mask, c.resolution, g)
+    def steepest(g, stencil=8):
+        return max_slope_deg(sim.heights, c.mask, c.resolution, g, stencil=stencil)
 
     held_slope, held_settled, held_moving, ok = None, None, 0, True
     for a in up:
@@ -142,9 +142,8 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
             if frames >= budget or frame(a) is None:
                 break
     settled, moving = settle(0.0) if "non-finite" not in flags else (False, 0)
-    slope = steepest(None) if "non-finite" not in flags else float("nan")
-    slope16 = (max_slope_deg(sim.heights, c.mask, c.resolution, None, stencil=16)
-               if "non-finite" not in flags else float("nan"))
+    slope, slope16 = ((steepest(None), steepest(None, 16)) if "non-finite" not in flags
+                      else (float("nan"), float("nan")))
     if "non-finite" not in flags:
         if not settled or held_settled is False:
             flags.add("no settling")

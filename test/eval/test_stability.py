@@ -8,8 +8,7 @@ from hypothesis.extra.numpy import arrays
 from gib_ros.core import Scene, Simulator
 from gib_ros.eval.metrics import potential_energy
 from gib_ros.eval.reference import relax_step
-from gib_ros.bench.accuracy import resolution_for_vertices
-from gib_ros.bench.physics import container_spec, initial
+from gib_ros.bench.physics import run_simulator
 from gib_ros.bench.stability import stability_table
 from gib_ros.eval.stability import LABELS, classify, tilt_gravity
 
@@ -39,10 +38,7 @@ def test_a_triangular_pan_held_past_repose_off_its_axes_comes_to_rest():
     runs): stable. When the slide judged faces by the repose slope projected on the downhill
     direction, it ran material down faces of 31 deg against gravity and this pile was still
     draining over the rim after 29.5 s (no settling)."""
-    dx = resolution_for_vertices(1343)[0]
-    pan = {**container_spec("triangle"), "resolution": dx}
-    probe = Scene.from_dict({**pan, "initial": {"preset": "none"}}).container
-    row = classify(Simulator({**pan, "initial": initial("pile89", probe)}), tilt_deg=50.0,
+    row = classify(run_simulator("default", 1343, "pile89", "triangle"), tilt_deg=50.0,
                    azimuth_deg=115.0)
     assert row["label"] == "stable" and row["held_settle_s"] < 10.0, row
 
