@@ -121,7 +121,7 @@ def run_physics(method: str = "default", quick: bool = False, log=None) -> list:
         rows.append(r)
         say(f"{method:8s} {shape:8s} {n:6d} {name:12s} tilt {tilt:4.0f} to {azimuth:3.0f} "
             f"dt {dt:.4f}: {r['label']:11s} "
-            f"held {r['held_slope_deg'] or 0:5.1f} level {r['max_slope_deg']:5.1f} deg, "
+            f"held {r['held_slope_deg'] or 0:5.1f} level {r['max_slope16_deg']:5.1f} deg, "
             f"settled in {r['settle_s']:.2f} s, {r['seconds']:.1f} s wall")
     return rows
 
@@ -163,12 +163,13 @@ def equilibrium_case(name, container, angle_deg):
 
 def equilibrium_measures(h, ref, container) -> dict:
     """How close settled heights ``h`` (ny, nx, m) are to the equilibrium ``ref``:
-    {"l1": sum |h - ref| / sum ref (L1 / volume), "steepest_deg" (metrics.max_slope_deg, 8
-    neighbours, level), "symmetry" (metrics.symmetry_error)}."""
+    {"l1": sum |h - ref| / sum ref (L1 / volume), "steepest_deg" (metrics.max_slope_deg, 16
+    neighbours, level: a face's true slope whatever its direction), "symmetry"
+    (metrics.symmetry_error)}."""
     from ..eval.metrics import max_slope_deg, symmetry_error
     h = np.asarray(h)
     return {"l1": float(np.abs(h - ref).sum() / ref.sum()),
-            "steepest_deg": max_slope_deg(h, container.mask, container.resolution),
+            "steepest_deg": max_slope_deg(h, container.mask, container.resolution, stencil=16),
             "symmetry": symmetry_error(h)}
 
 

@@ -26,7 +26,7 @@ other work.
 
 Both are measured against the analytic least-motion equilibrium
 (:mod:`gib_ros.eval.equilibria`) by :func:`gib_ros.bench.physics.equilibrium_measures`:
-``l1`` (L1 / volume), ``steepest_deg`` (8 neighbours, level; the angle of repose is 40 deg),
+``l1`` (L1 / volume), ``steepest_deg`` (16 neighbours, level; the angle of repose is 40 deg),
 ``symmetry``. The issue's target: the default settles every scene with its steepest face
 within 1 deg of repose in a tenth of the reference's seconds or less.
 """

@@ -70,7 +70,8 @@ def sweep_runs(method, quick=False):
 def run_stability(quick: bool = False, models=tuple(METHODS), log=None,
                   max_time_s=30.0) -> list[dict]:
     """Label every run of the sweep (sweep_runs) for each model. Rows: {"model", "factor",
-    "value", "label", "flags", "frames", "settled", "max_slope_deg", "volume_drift",
+    "value", "label", "flags", "frames", "settled", "max_slope_deg", "max_slope16_deg",
+    "volume_drift",
     "pe_rise", "seconds", "vertices", "dt", "tilt_deg", "ramp_s"}."""
     say = log or (lambda *_: None)
     rows = []
@@ -84,7 +85,7 @@ def run_stability(quick: bool = False, models=tuple(METHODS), log=None,
                       "tilt_deg": run["tilt_deg"], "ramp_s": run["ramp_s"]})
             rows.append(r)
             say(f"{model:5s} {factor:8s} {_fmt(value):>8s}  {r['label']:12s} flags {r['flags']} "
-                f"frames {r['frames']} slope {r['max_slope_deg']:.1f} deg "
+                f"frames {r['frames']} slope {r['max_slope16_deg']:.1f} deg "
                 f"drift {r['volume_drift']:.1e} pe_rise {r['pe_rise']:.1e} {r['seconds']:.2f} s")
     return rows
 
@@ -106,13 +107,13 @@ def factor_label(model, factor):
 def stability_table(rows) -> str:
     """A markdown table for the README: one line per (model, factor, value) with its label
     and the other failures seen in the same run ("also")."""
-    out = ["| model | factor | value | label | also | frames | max slope (deg) |",
+    out = ["| model | factor | value | label | also | frames | max slope (deg, 16 neighbours) |",
            "|---|---|---|---|---|---|---|"]
     for r in rows:
         also = ", ".join(f for f in r["flags"] if f != r["label"]) or "-"
         out.append(f"| {r['model']} | {factor_label(r['model'], r['factor'])} | "
                    f"{_fmt(r['value'])} | {r['label']} | "
-                   f"{also} | {r['frames']} | {r['max_slope_deg']:.1f} |")
+                   f"{also} | {r['frames']} | {r['max_slope16_deg']:.1f} |")
     return "\n".join(out)
 
 

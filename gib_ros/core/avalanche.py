@@ -15,7 +15,18 @@ arXiv:1908.02745, granular slope flow), as does the slow reference solver
 Units: heights h (m) on the container's inside cells (a cell vector, see
 :class:`gib_ros.core.container.CellVectors`), cell size dx (m), cell area dx^2, time (s).
 
-The criterion (:func:`repose_thresholds`). Gravity acts on the potential phi = h + b, b the
+The criterion (:func:`repose_thresholds`). A face is judged across 16 neighbour offsets
+(:data:`gib_ros.core.container.FLOW_OFFSETS`: the 4 axes, the 4 diagonals and the 8 knight
+moves (1, 2), (2, 1), ...), and material moves across them. With the 8 axis and diagonal
+ones alone a plane whose fall line lies between an axis and a diagonal (22.5 deg off
+both) reads only cos 22.5 deg of its slope on its steepest pair, so it stood at 42.2 deg
+when repose is 40 (measured: the physics check's 16-neighbour slope); 16 directions are
+at most 13.3 deg from any fall line, which caps it at 40.76 deg, and the settled fields
+read 40.03 deg. A knight move passes over two cells (an axis and a diagonal neighbour,
+:data:`_VIA`): a blocked cell there holds the pair, so nothing jumps over a blade one
+cell thick (one outside the container holds nothing: in a convex container the segment
+between two inside cells lies inside).
+Gravity acts on the potential phi = h + b, b the
 tilted bottom (:func:`gib_ros.core.gravity.cell_bottom`), a plane: across a neighbour
 offset o (distance d = |o| dx) the bottom drops by the same db_o for every pair. For the
 surface points P_i, P_j = (x, y, h) of a pair, u . P = u_z phi (+ a constant), u = -g/|g|
@@ -89,7 +100,7 @@ Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
 :data:`FLOW_SPEED_COEFFICIENT` for the measured figures.
 
 The active region. The kernel visits only awake cells (a list it keeps): a cell that gave,
-or poured over its brim, wakes itself and its 8 neighbours for the next substep (their drops
+or poured over its brim, wakes itself and its 16 neighbours for the next substep (their drops
 towards it may have risen), one that only received wakes itself (its neighbours' drops
 towards it fell, so none of them can start to give to it); a cell that did neither sleeps,
 unless it is blocked or waits on a blocked neighbour (then it stays awake, so the pair is
@@ -114,7 +125,7 @@ import math
 import numpy as np
 
 from .compiled import njit
-from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS
+from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS, FLOW_OFFSETS
 from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom, tipped_over,
                       unit_gravity)
 
@@ -142,7 +153,27 @@ SETTLE_TOLERANCE = 1e-3
 #: share of a split would round to nothing (5e-324 m times 0.5 is 0), and it would never move.
 FILM_FLOOR = 1e-200
 
-_OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
+_OFFSETS = FLOW_OFFSETS
+#: How many neighbour offsets the relaxation judges and moves material across.
+N_OFFSETS = len(_OFFSETS)
+
+
+def _via(o):
+    """The two offsets whose cells the segment to offset o passes over (:data:`_VIA`)."""
+    dr, dc = _OFFSETS[o]
+    if max(abs(dr), abs(dc)) == 1:
+        return o, o
+    sr, sc = (dr > 0) - (dr < 0), (dc > 0) - (dc < 0)
+    axis = (sr, 0) if abs(dr) == 2 else (0, sc)
+    return _OFFSETS.index(axis), _OFFSETS.index((sr, sc))
+
+
+#: _VIA[o]: the indices of the two offsets whose cells the segment to offset o passes over
+#: (an axis and a diagonal one for a knight move, o itself twice for the others): a blocked
+#: cell there holds the pair, so nothing jumps over a blade one cell thick.
+_VIA = np.array([_via(o) for o in range(len(_OFFSETS))], dtype=np.int64)
+if _OFFSETS[:8] != AXIS_OFFSETS + DIAGONAL_OFFSETS or _VIA.max() >= 8:   # _frame's ``near``
+    raise ImportError("avalanche: FLOW_OFFSETS must start with the 8 nearest")
 #: _OPPOSITE[o]: the index of the offset -o.
 _OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=np.int64)
 
@@ -205,11 +236,11 @@ _OFFSET_TABLE = np.array(_OFFSETS, dtype=np.float64)
 
 
 def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
-    """The largest stable potential drop (m) across each of the 8 neighbour offsets.
+    """The largest stable potential drop (m) across each of the 16 neighbour offsets.
 
     ``up``: "up" in the container frame, u = -g / |g| (3 numbers, any length > 0);
     ``dx``: cell size (m); ``tan_repose``: tan of the angle of repose (> 0).
-    Returns T (8,), ordered as ``AXIS_OFFSETS + DIAGONAL_OFFSETS`` (drow, dcol; row = y,
+    Returns T (16,), ordered as ``FLOW_OFFSETS`` (axes, diagonals, knights; drow, dcol; row = y,
     col = x): a pair (i, j = i + offset) is stable iff phi_i - phi_j <= T. T is the smaller
     of the exact criterion against true horizontal, u_z dphi <= sin(theta)
     sqrt(d^2 + (dphi - db)^2), and the small-slope reading dphi <= d tan(theta) (module
@@ -228,7 +259,8 @@ def repose_thresholds(up, dx: float, tan_repose: float) -> np.ndarray:
 
 def pair_thresholds(up: np.ndarray, dx: float, tan_repose: float) -> np.ndarray:
     """:func:`repose_thresholds` without its checks, for the frame's stages, whose unit
-    ``up`` (a float64 array, not tipped over), ``dx`` and ``tan_repose`` are known good."""
+    ``up`` (a float64 array, not tipped over), ``dx`` and ``tan_repose`` are known good.
+    Its first 8 are the axis and diagonal offsets', in the order of ``CellVectors.stencil``."""
     out = np.empty(len(_OFFSETS))
     _thresholds(up, dx, tan_repose, _OFFSET_TABLE, out)
     return out
@@ -241,9 +273,10 @@ def pair_thresholds(up: np.ndarray, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, flux, share_sum,
-           shares, n_shares, rate, hup, cap_out, cap_in, indeg, inflow, order, donors, keep,
-           changed, snap, record, clock, dt, dx, speed_coeff, g, courant, tol, recording):
+def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lists, state,
+           flux, share_sum, shares, n_shares, inscale, rate, hup, cap_out, cap_in, indeg, inflow,
+           order, donors, keep, changed, snap, record, clock, dt, dx, speed_coeff, g, courant,
+           tol, recording):
     """One frame of dt seconds: whole substeps until the next one does not fit in the time
     carried in (``clock[0]``) plus dt, or every cell sleeps; the time left over is carried
     out in ``clock[0]``, and ``clock[1]`` is 1 when a substep waits for it. Cells held
@@ -256,10 +289,12 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
     ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). ``brim`` (n,):
     the height (m) above which a cell pours over the wall (inf where it cannot); a cell
     at its brim is a sink: it takes any inflow, and what rises above the brim leaves.
-    ``drop``: the bottom's steepest drop across an offset (m, from :func:`_thresholds`).
-    Scratch: flux (n, 8) (a donor's share weights, then its fluxes), share_sum, shares
-    (n, 8) and n_shares (a donor's offsets that get a share, the first n_shares[i] of row
-    i), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 8) gets
+    ``drop``: the bottom's steepest drop across an offset (m, from :func:`_thresholds`);
+    ``via`` (:data:`_VIA`) the offsets a knight move passes over, looked at when
+    ``any_blocked``. Scratch: shares (n, 16) and n_shares (a donor's offsets that get a
+    share, the first n_shares[i] of row i), flux (n, 16) (in the same places: their weights,
+    then their fluxes), share_sum, inscale (what the uphill sweep scales a cell's inflows
+    by), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 16) gets
     the fluxes (m) of every substep added when ``recording``. Returns (moved height summed
     over cells (m), substeps run, seconds they simulated, height poured over the brim (m)).
     """
@@ -281,10 +316,13 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
         cap_in[i] = 0.0
         inflow[i] = 0.0
         indeg[i] = 0
-        for o in range(8):
-            flux[i, o] = 0.0
+        n_shares[i] = 0
+        inscale[i] = 1.0
 
     n = h.shape[0]
+    K = nb.shape[1]
+    excess = np.empty(K)                 # a donor's excess per offset (0: no flow)
+    near = np.zeros(8, dtype=np.bool_)   # is its neighbour at each of the 8 nearest blocked
     cur = state[0]
     count = state[1]
     epoch = state[2]
@@ -314,7 +352,7 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
                 if blocked[i] or not hi > 0.0:
                     continue
                 phi_i = hi + b[i]
-                for o in range(8):
+                for o in range(K):
                     k = nb[i, o]
                     if phi_i - (h[k] + b[k]) - thr[o] > tol and not blocked[k]:
                         waiting = True
@@ -348,14 +386,20 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
             phi_i = hi + b[i]
             emax = 0.0
             waits = False
-            for o in range(8):                     # without branches on the data: a wall
+            for o in range(K):                     # without branches on the data: a wall
                 k = nb[i, o]                       # (k == i) has e = -T_o < 0 < tol
                 e = phi_i - (h[k] + b[k]) - thr[o]
                 over = e > tol
-                held = blocked[k]
+                held = False
+                if any_blocked:                    # a knight move (after the 8 nearest)
+                    held = blocked[k]              # is held by a blocked cell it passes
+                    if o < 8:                      # over too
+                        near[o] = held
+                    else:
+                        held = held | near[via[o, 0]] | near[via[o, 1]]
                 waits = waits | (over & held)
                 e = e if over & (not held) else 0.0
-                flux[i, o] = e
+                excess[o] = e
                 emax = max(emax, e)
             if waits:
                 keep[i] = 1
@@ -371,25 +415,25 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
             chosen = False                         # (the first of them, weight 1)
             fall = 0.0                             # the largest drop it falls through
             m = 0
-            for o in range(8):
-                e = flux[i, o]
+            for o in range(K):
+                e = excess[o]
                 if e < half:                       # (0 where no pair is over threshold)
-                    flux[i, o] = 0.0
                     continue
                 esum += e
                 dsum += e * dist[o]
                 if e < emin:
                     emin = e
+                weight = e
                 if film:
                     if e == emax and not chosen:
                         chosen = True
-                        flux[i, o] = 1.0
+                        weight = 1.0
                     else:
-                        flux[i, o] = 0.0
                         continue
                 if e + thr[o] > fall:              # the drop phi_i - phi_k of this pair
                     fall = e + thr[o]
                 shares[i, m] = o
+                flux[i, m] = weight
                 m += 1
                 k = nb[i, o]
                 if mark[k] != epoch:               # a receiver must be on the list
@@ -439,8 +483,8 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
                 per_weight = out / share_sum[i]
                 for r in range(n_shares[i]):
                     o = shares[i, r]
-                    f = flux[i, o] * per_weight
-                    flux[i, o] = f
+                    f = flux[i, r] * per_weight
+                    flux[i, r] = f
                     k = nb[i, o]
                     if f > 0.0:
                         inflow[k] += f
@@ -451,31 +495,27 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
                         order[tail] = k
                         tail += 1
             # U: uphill (the reverse order): inflow <= outflow + gain cap, scaling the inflows
-            # (a cell's donors come before it in the order, so its inflow is still as pushed).
+            # (a cell's donors come before it in the order, so its inflow is still as pushed;
+            # its receivers come after it, so their scales are final: its outflows are).
             for q in range(tail - 1, -1, -1):
                 k = order[q]
                 if cap_in[k] == 0.0:
                     continue
                 allowed = cap_in[k]
-                for o in range(8):
-                    allowed += flux[k, o]
+                for r in range(n_shares[k]):
+                    allowed += flux[k, r] * inscale[nb[k, shares[k, r]]]
                 if inflow[k] > allowed:
-                    scale = allowed / inflow[k]
-                    for o in range(8):
-                        j = nb[k, o]
-                        if j != k and mark[j] == epoch:
-                            flux[j, opp[o]] *= scale
+                    inscale[k] = allowed / inflow[k]
             # C: apply (every flux from the same heights: the order of the additions does not
             # matter); ``changed`` notes 1 for a cell that received, 2 for one that gave.
             for q in range(nd):
                 i = donors[q]
                 out = 0.0
                 for r in range(n_shares[i]):
-                    o = shares[i, r]
-                    f = flux[i, o]
+                    k = nb[i, shares[i, r]]
+                    f = flux[i, r] * inscale[k]
                     if f > 0.0:
                         out += f
-                        k = nb[i, o]
                         h[k] += f
                         changed[k] |= 1
                 if out > 0.0:
@@ -485,8 +525,9 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
             if recording:
                 for q in range(nd):
                     i = donors[q]
-                    for o in range(8):
-                        record[i, o] += flux[i, o]
+                    for r in range(n_shares[i]):
+                        o = shares[i, r]
+                        record[i, o] += flux[i, r] * inscale[nb[i, o]]
         # the next substep's cells: one that gave or received (its height clamped at 0 and
         # at its brim, and remembered), a blocked or waiting one (when nothing could flow,
         # only those); one that gave or poured over the brim wakes its neighbours too: their
@@ -507,7 +548,7 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
                     changed[i] |= 2              # brim), so it wakes its neighbours too
                 snap[i] = h[i]
                 if changed[i] & 2:
-                    for o in range(8):
+                    for o in range(K):
                         j = nb[i, o]
                         if j != i:
                             n2 = add(j, epoch + 1, 1 - cur, n2)
@@ -522,7 +563,7 @@ def _frame(h, b, nb, dist, thr, drop, opp, blocked, brim, mark, lists, state, fl
         clock[0] = max(0.0, avail - t)
     elif count > 0:                    # held by blocked cells: keep up to one substep's time
         low = thr[0]                   # a donor's drop is at least its threshold, so no
-        for o in range(1, 8):          # substep is longer than at the lowest one
+        for o in range(1, K):          # substep is longer than at the lowest one
             low = min(low, thr[o])
         longest = substep_s(low) if low > 0.0 else math.inf
         clock[0] = min(max(0.0, avail - t), longest)
@@ -542,7 +583,7 @@ WAKE_GIVEN, WAKE_CHANGED, WAKE_UNSTABLE, WAKE_CHANGED_OR_UNSTABLE = 0, 1, 2, 3
 
 @njit
 def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
-    """Wake cells and their 8 neighbours (put them on the awake list), by ``mode``:
+    """Wake cells and their 16 neighbours (put them on the awake list), by ``mode``:
 
     * WAKE_GIVEN: the cells ``where`` (indices);
     * WAKE_CHANGED: every cell whose height differs from ``snap`` (what this stage last
@@ -567,6 +608,7 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
             count += 1
         return count
 
+    K = nb.shape[1]
     cur = state[0]
     count = state[1]
     epoch = state[2]
@@ -598,7 +640,7 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
             into = mode == WAKE_CHANGED
             hi = h[i]
             phi_i = hi + b[i]
-            for o in range(8):
+            for o in range(K):
                 k = nb[i, o]
                 phi_k = h[k] + b[k]
                 if hi > 0.0 and phi_i - phi_k - thr[o] > tol:
@@ -607,9 +649,9 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
                     over = True
         if over or changed:
             found += 1
-        if over:                         # i and its 8 neighbours
+        if over:                         # i and its 16 neighbours
             count = add(i, epoch, cur, count)
-            for o in range(8):
+            for o in range(K):
                 count = add(nb[i, o], epoch, cur, count)
     state[1] = count
     return found
@@ -629,7 +671,7 @@ class AvalancheState:
         self.snap = np.zeros(n)
         self.snap_valid = False           # the heights this stage last left, once it ran
         self.b = np.zeros(n)
-        self.thr = np.zeros(8)
+        self.thr = np.zeros(N_OFFSETS)
         self.drop = 0.0                   # the bottom's steepest drop across an offset (m)
         self.tan = None
         self.tipped = False
@@ -698,12 +740,13 @@ class Avalanche:
         # the kernel's tables and scratch, as small as their values allow (cell indices in
         # int32, offsets in int8): the downhill sweep visits the cells in flow order, not in
         # memory order, and on a large pan their bytes decide its speed
-        self._nb = np.ascontiguousarray(cells.stencil.T, dtype=np.int32)
-        self._dist = np.asarray(cells.distance, dtype=np.float64)
-        self._flux = np.zeros((n, 8))
+        self._nb = np.ascontiguousarray(cells.flow_stencil.T, dtype=np.int32)
+        self._dist = np.asarray(cells.flow_distance, dtype=np.float64)
+        self._flux = np.zeros((n, N_OFFSETS))
         self._share_sum = np.zeros(n)
-        self._shares = np.zeros((n, 8), dtype=np.int8)
+        self._shares = np.zeros((n, N_OFFSETS), dtype=np.int8)
         self._n_shares = np.zeros(n, dtype=np.int8)
+        self._inscale = np.ones(n)
         self._rate = np.zeros(n)
         self._hup = np.zeros(n)
         self._cap_out = np.zeros(n)
@@ -718,7 +761,7 @@ class Avalanche:
         self._brim = np.full(n, math.inf)       # the height a cell pours out above (m)
         if pours_at_rim:
             self._brim[cells.rim] = float(container.wall_height)
-        self._record = np.zeros((1, 8))
+        self._record = np.zeros((1, N_OFFSETS))
         self._no_indices = np.zeros(0, dtype=np.int64)
         self.substeps = 0
         self.elapsed = 0.0
@@ -792,7 +835,7 @@ class Avalanche:
         st.tan = tan_t
 
     def thresholds(self, state=None) -> np.ndarray:
-        """T (8,) (m), the largest stable potential drop per offset (a copy)."""
+        """T (16,) (m), the largest stable potential drop per offset (a copy)."""
         return self._st(state).thr.copy()
 
     def bottom(self, state=None) -> np.ndarray:
@@ -834,7 +877,7 @@ class Avalanche:
         st.counters[1] = self.n
 
     def wake(self, where, state=None):
-        """Wake cells and their 8 neighbours: ``where`` a bool cell mask (n,) or indices."""
+        """Wake cells and their 16 neighbours: ``where`` a bool cell mask (n,) or indices."""
         st = self._st(state)
         w = np.asarray(where)
         if w.dtype == np.bool_:
@@ -924,8 +967,8 @@ class Avalanche:
                 raise ValueError(f"blocked: must be a bool cell mask of shape ({self.n},), got "
                                  f"{blk.dtype} {blk.shape}")
         if record:
-            if self._record.shape != (self.n, 8):
-                self._record = np.zeros((self.n, 8))
+            if self._record.shape != (self.n, N_OFFSETS):
+                self._record = np.zeros((self.n, N_OFFSETS))
             else:
                 self._record[...] = 0.0
         return self._advance(h, dt, blk, st, record)[0]
@@ -940,12 +983,12 @@ class Avalanche:
             self.substeps, self.elapsed, self.poured = 0, 0.0, 0.0
             return 0.0, 0.0
         moved, nsub, t, poured = _frame(
-            h, st.b, self._nb, self._dist, st.thr, st.drop, _OPPOSITE, blk, self._brim, st.mark,
-            st.lists, st.counters, self._flux, self._share_sum, self._shares, self._n_shares,
-            self._rate, self._hup, self._cap_out, self._cap_in, self._indeg, self._inflow,
-            self._order, self._donors, self._keep, self._changed, st.snap, self._record,
-            st.clock, dt, self.dx, self.speed_coefficient, STANDARD_GRAVITY, self.courant,
-            self.tolerance, record)
+            h, st.b, self._nb, self._dist, st.thr, st.drop, _VIA, blk,
+            blk is not self._unblocked, self._brim, st.mark, st.lists, st.counters, self._flux,
+            self._share_sum, self._shares, self._n_shares, self._inscale, self._rate, self._hup,
+            self._cap_out, self._cap_in, self._indeg, self._inflow, self._order, self._donors,
+            self._keep, self._changed, st.snap, self._record, st.clock, dt, self.dx,
+            self.speed_coefficient, STANDARD_GRAVITY, self.courant, self.tolerance, record)
         self.substeps = int(nsub)
         self.elapsed = float(t)
         self.poured = float(poured) * self.cell_area
@@ -953,7 +996,7 @@ class Avalanche:
 
     @property
     def recorded(self) -> np.ndarray:
-        """(n, 8) fluxes (m) summed over the substeps of the last ``step(record=True)``:
+        """(n, 16) fluxes (m) summed over the substeps of the last ``step(record=True)``:
         row i, column o is what cell i gave to its neighbour at offset o."""
         return self._record.copy()
 

@@ -31,6 +31,13 @@ MAX_POLYGON_SIDES = 4096
 #: Neighbour offsets (drow, dcol): the 4 axis neighbours, then the 4 diagonals.
 AXIS_OFFSETS = ((0, 1), (0, -1), (1, 0), (-1, 0))
 DIAGONAL_OFFSETS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+#: The knight moves (drow, dcol): with the axes and diagonals they judge a face in 16
+#: directions, 22.5 deg or less apart, so that a plane's steepest pair reads its true slope
+#: to within cos(13.3 deg) (8 directions: cos(22.5 deg)).
+KNIGHT_OFFSETS = ((1, 2), (2, 1), (1, -2), (2, -1), (-1, 2), (-2, 1), (-1, -2), (-2, -1))
+#: The offsets the avalanche relaxes across (:mod:`gib_ros.core.avalanche`): axes and
+#: diagonals first (the 8 of ``CellVectors.stencil``), then the knight moves.
+FLOW_OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS + KNIGHT_OFFSETS
 
 
 def regular_polygon(radius: float, sides: int = 64, centre=(0.0, 0.0)) -> np.ndarray:
@@ -247,9 +254,11 @@ class CellVectors:
     dcol), **or k itself where that neighbour is outside** (a wall), so one gather gives a
     neighbour's value and a wall reads as the cell itself; ``stencil`` (8 x n): the eight
     of them stacked, axis offsets first (AXIS_OFFSETS + DIAGONAL_OFFSETS); ``distance``
-    (8): their distances in cells; ``rim`` (indices): cells next to a wall; ``xc``, ``yc``
-    (n, m): the centres relative to ``centre`` (the container's centre, m), what the tilted
-    bottom is computed from (:func:`gib_ros.core.gravity.cell_bottom`).
+    (8): their distances in cells; ``flow_stencil`` (16 x n) and ``flow_distance`` (16):
+    the same for FLOW_OFFSETS, the knight moves added (the avalanche's); ``rim``
+    (indices): cells next to a wall; ``xc``, ``yc`` (n, m): the centres relative to
+    ``centre`` (the container's centre, m), what the tilted bottom is computed from
+    (:func:`gib_ros.core.gravity.cell_bottom`).
     """
 
     def __init__(self, mask, rim, x, y, centre):
@@ -260,15 +269,17 @@ class CellVectors:
         ny, nx = mask.shape
         own = np.arange(self.n)
         self.neighbour = {}
-        for dr, dc in AXIS_OFFSETS + DIAGONAL_OFFSETS:
+        for dr, dc in FLOW_OFFSETS:
             r, c = self.rows + dr, self.cols + dc
             ok = (r >= 0) & (r < ny) & (c >= 0) & (c < nx)
             nb = np.where(ok, index[np.clip(r, 0, ny - 1), np.clip(c, 0, nx - 1)], -1)
             self.neighbour[(dr, dc)] = np.where(nb >= 0, nb, own)
         self.stencil = np.stack([self.neighbour[o] for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
+        self.flow_stencil = np.stack([self.neighbour[o] for o in FLOW_OFFSETS])
         #: offset -> bool (n): is that neighbour inside (not a wall)?
         self.inside = {o: nb != own for o, nb in self.neighbour.items()}
         self.distance = np.array([math.hypot(*o) for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
+        self.flow_distance = np.array([math.hypot(*o) for o in FLOW_OFFSETS])
         self.x = x[self.cols].astype(float)
         self.y = y[self.rows].astype(float)
         self.centre = (float(centre[0]), float(centre[1]))
@@ -276,8 +287,8 @@ class CellVectors:
         self.yc = self.y - self.centre[1]
         self.rim = np.nonzero(rim[self.rows, self.cols])[0]
         self.index = index
-        for arr in (self.rows, self.cols, self.stencil, self.x, self.y, self.xc, self.yc,
-                    self.rim, self.index,
+        for arr in (self.rows, self.cols, self.stencil, self.flow_stencil, self.x, self.y,
+                    self.xc, self.yc, self.rim, self.index,
                     *self.neighbour.values(), *self.inside.values()):
             arr.setflags(write=False)
 

@@ -10,9 +10,11 @@ failure that applies:
   energy (metrics.potential_energy) rose by more than PE_TOL of its value between frames;
 * ``no settling`` : res.moved still True within the budget, under the held tilt or after
   the release (K_QUIET quiet frames needed);
-* ``too steep``   : settled, but the steepest face (metrics.max_slope_deg, 8 neighbours,
-  against the gravity it settled under: the held tilt, then level) exceeds the angle of
-  repose by more than SLOPE_TOL_DEG;
+* ``too steep``   : settled, but the steepest face (metrics.max_slope_deg over 16
+  neighbours, against the gravity it settled under: the held tilt, then level) exceeds the
+  angle of repose by more than SLOPE_TOL_DEG (the knight moves read a plane's true slope to
+  within 1 - cos 13.3 deg whatever its direction; the 8 axis and diagonal neighbours
+  underrate a face whose fall line lies between them by up to 1 - cos 22.5 deg);
 * ``stable``      : none of these.
 
 The sweep around the shipped defaults that uses it is :mod:`gib_ros.bench.stability`.
@@ -30,8 +32,8 @@ from .metrics import max_slope_deg, potential_energy, volume_drift
 LABELS = ("stable", "non-finite", "volume drift", "oscillation", "no settling", "too steep")
 VOLUME_TOL = 1e-9          # relative
 PE_TOL = 1e-9              # relative rise of the potential energy between two level frames
-#: A settled face may stand this much (deg) above the angle of repose (grid round-off of an
-#: 8-neighbour measure; the physics allows none).
+#: A settled face may stand this much (deg) above the angle of repose (the round-off of a
+#: 16-neighbour measure and the settle tolerance; the physics allows none).
 SLOPE_TOL_DEG = 1.0
 K_QUIET = 3
 
@@ -68,10 +70,9 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     over ``ramp_s`` and the run waits until the simulator settles again (``max_slope_deg``,
     level). Frames of ``dt`` (s); at most ``max_time_s`` simulated seconds (or
     ``max_frames``) in all. Returns a row dict with "label", "flags" (every failure seen),
-    "frames", "settled", "max_slope_deg", "max_slope16_deg" (the same back on the level over
-    16 neighbours: the knight moves see an off-axis face's true slope, which the 8 may
-    underrate by up to 1 - cos 22.5 deg; informative, no label reads it), "held_slope_deg"
-    (None without a tilt),
+    "frames", "settled", "max_slope_deg" (back on the level, over the 8 axis and diagonal
+    neighbours), "max_slope16_deg" (the same over 16 neighbours, what the label reads),
+    "held_slope_deg" (under the held tilt, over 16 neighbours; None without a tilt),
     "held_settled", "held_settle_s" (simulated seconds from the end of the ramp up to the
     last frame that moved under the held tilt), "settle_s" (the same from the end of the
     ramp back, or from the start without a tilt), "volume_drift", "pe_rise" (largest
@@ -137,7 +138,7 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     if ok and tilt_deg:
         held_settled, held_moving = settle(tilt_deg, at_least=n_hold)
         if "non-finite" not in flags:
-            held_slope = steepest(tilt_gravity(tilt_deg, azimuth_deg))
+            held_slope = steepest(tilt_gravity(tilt_deg, azimuth_deg), 16)
         for a in down:
             if frames >= budget or frame(a) is None:
                 break
@@ -148,7 +149,7 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
         if not settled or held_settled is False:
             flags.add("no settling")
         limit = m.angle_of_repose_deg + SLOPE_TOL_DEG + 1e-9        # not round-off
-        if (settled and slope > limit) or (held_settled and held_slope > limit):
+        if (settled and slope16 > limit) or (held_settled and held_slope > limit):
             flags.add("too steep")
     label = next((lab for lab in LABELS[1:] if lab in flags), "stable")
     return {"label": label, "flags": sorted(flags), "frames": frames, "settled": settled,

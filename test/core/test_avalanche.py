@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from gib_ros.core.avalanche import (COURANT, SETTLE_TOLERANCE, Avalanche,
+from gib_ros.core.avalanche import (_VIA, COURANT, SETTLE_TOLERANCE, Avalanche,
                                     repose_thresholds)
-from gib_ros.core.container import AXIS_OFFSETS, DIAGONAL_OFFSETS, Container, regular_polygon
+from gib_ros.core.container import FLOW_OFFSETS, Container, regular_polygon
 from gib_ros.core.gravity import quaternion_from_tilt, gravity_from_quaternion
 from gib_ros.eval import equilibria as eq
 
-OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS
+OFFSETS = FLOW_OFFSETS                     # the avalanche's 16: axes, diagonals, knights
 THETA = 40.0
 TAN = math.tan(math.radians(THETA))
 H = 0.03                                   # m, the column height of the physics tests
@@ -27,15 +27,15 @@ def round_pan(n, radius=0.13):
 
 
 def excess(av, h):
-    """Excess phi_i - phi_k - T (m) of every pair (n, 8), -inf where k is a wall or i holds
+    """Excess phi_i - phi_k - T (m) of every pair (n, 16), -inf where k is a wall or i holds
     nothing (only a cell holding material can be over threshold)."""
     cells = av.container.cells
     phi = h + av.bottom()
     thr = av.thresholds()
-    out = np.full((cells.n, 8), -np.inf)
+    out = np.full((cells.n, len(OFFSETS)), -np.inf)
     own = np.arange(cells.n)
-    for o in range(8):
-        nb = cells.stencil[o]
+    for o in range(len(OFFSETS)):
+        nb = cells.flow_stencil[o]
         ok = (nb != own) & (h > 0.0)
         out[ok, o] = (phi[ok] - phi[nb[ok]]) - thr[o]
     return out
@@ -198,14 +198,16 @@ def test_every_substep_goes_downhill_and_never_overshoots(
         f = av.recorded
         assert np.all(f >= 0.0)
         gain = np.zeros(cells.n)
-        for o in range(8):
-            nb = cells.stencil[o]
+        for o in range(len(OFFSETS)):
+            nb = cells.flow_stencil[o]
             go = f[:, o] > 0.0
             assert np.all(nb[go] != own[go])                       # never through a wall
             assert np.all(before[go] > 0.0)
             assert np.all(phi[go] - phi[nb[go]] > thr[o])          # downhill, over threshold
             if blocked is not None:
                 assert not np.any(blocked[go]) and not np.any(blocked[nb[go]])
+                for v in _VIA[o]:                  # nor over a blocked cell (a knight move)
+                    assert not np.any(blocked[cells.flow_stencil[v][go]])
             np.add.at(gain, nb[go], f[go, o])
             after = h + b
             assert np.all(after[go] - after[nb[go]] >= thr[o] - 1e-12 * H)  # no overshoot
@@ -278,8 +280,8 @@ def test_only_cells_near_a_write_wake_and_the_rest_costs_nothing():
 
 
 def test_a_cell_that_only_received_does_not_wake_its_neighbours():
-    """After one substep of a spike on a level pan, the spike (it gave) and its 8
-    neighbours (they only received) are awake, and nothing further out: a receiver's
+    """After one substep of a spike on a level pan, the spike (it gave), its 16 neighbours
+    (its 8 nearest received) are awake, and nothing further out: a receiver's
     neighbours' drops towards it only fell, so they cannot start to give to it."""
     cont = square(21)
     cells = cont.cells
@@ -291,7 +293,7 @@ def test_a_cell_that_only_received_does_not_wake_its_neighbours():
     dx = cont.resolution
     tau = COURANT * dx / (av.speed_coefficient * math.sqrt(9.80665 * 0.01))
     assert av.step(h, 1.5 * tau) > 0.0 and av.substeps == 1
-    ring = set(cells.stencil[:, centre].tolist()) | {centre}
+    ring = set(cells.flow_stencil[:, centre].tolist()) | {centre}
     assert set(av.awake().tolist()) == ring
     assert np.count_nonzero(h) == 9
 
@@ -481,7 +483,7 @@ def test_no_pair_falls_further_than_its_height_and_the_bottoms_steepest_drop(
     av = Avalanche(cont, TAN, gravity=g)
     if av.tipped:
         return
-    b, nb = av.bottom(), cont.cells.stencil.T
+    b, nb = av.bottom(), cont.cells.flow_stencil.T
     fall = b[:, None] - b[nb]
     drop = av.state.drop
     assert fall.max() <= drop * (1.0 + 1e-9) + 1e-12

@@ -144,7 +144,7 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
 @SETTINGS
 @given(st.integers(0, 2**31 - 1), st.floats(0.0, 50.0), st.floats(0.0, 1.0))
 def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt, changed_share):
-    """With their 8 neighbours (computed here with numpy):
+    """With their 16 neighbours (computed here with numpy):
 
     * WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes exactly the donors,
       the cells holding material with a pair over threshold;
@@ -169,7 +169,7 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
             & (h[:, None] > 0.0))                  # (donor i, offset o) over threshold
     donors = over.any(axis=1)
     touches = donors | np.zeros(n, bool)
-    for o in range(8):                             # i receives over threshold from nb[i, o]
+    for o in range(nb.shape[1]):                   # i receives over threshold from nb[i, o]
         np.logical_or.at(touches, nb[over[:, o], o], True)
     changed = h != snap
 

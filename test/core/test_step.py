@@ -75,8 +75,8 @@ def test_a_pile_settled_under_a_held_tilt_has_no_face_steeper_than_repose_agains
     thr = repose_thresholds(-g, dx, scene.material.tan_repose)
     phi = state.h + state.orientation.b
     own = np.arange(cells.n)
-    for o in range(8):
-        nb = cells.stencil[o]
+    for o in range(len(thr)):                      # the avalanche's 16 offsets
+        nb = cells.flow_stencil[o]
         ok = (nb != own) & (state.h > 0.0)
         assert (phi[ok] - phi[nb[ok]]).max(initial=-1.0) <= thr[o] + 2e-3 * dx
 

@@ -274,7 +274,9 @@ def test_a_turning_blade_sweeps_its_arc():
         sim.step()
     X, Y = sim.container.grid_xy()
     r = np.hypot(X, Y)
-    inner = (r < 0.04) & (X < -DX) & (Y > DX)                  # the quarter it turned over
+    # the quarter it turned over, clear of its tip (r 0.05 m), where the berm's end
+    # avalanches up to a knight move (two cells) inwards
+    inner = (r < 0.035) & (X < -DX) & (Y > DX)
     assert np.all(sim.heights[inner] == 0.0)
     assert conserved(sim, v0) < 1e-12
 
