@@ -20,7 +20,7 @@ Scenes (fried rice, the default 0.13 m skillet, 5e-4 m^3):
   of TILT_STEPS_DEG in turn (the slow-tilt limit).
 
 Model rows: error = metrics.shape_error against the reference remapped onto the model's
-grid; max_slope_deg on the model grid (8 neighbours, against true horizontal at the final
+grid; max_slope_deg on the model grid (16 neighbours, against true horizontal at the final
 gravity); for the spike also "symmetry" (metrics.symmetry_error: mirrors and 90 deg turn);
 settle_frames / settle_s / steps_per_s from metrics.settle_simulator. Reference
 rows ("reference" at coarser grids) use relaxation iterations as frames. The reference

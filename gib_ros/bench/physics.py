@@ -169,7 +169,7 @@ def equilibrium_measures(h, ref, container) -> dict:
     from ..eval.metrics import max_slope_deg, symmetry_error
     h = np.asarray(h)
     return {"l1": float(np.abs(h - ref).sum() / ref.sum()),
-            "steepest_deg": max_slope_deg(h, container.mask, container.resolution, stencil=16),
+            "steepest_deg": max_slope_deg(h, container.mask, container.resolution),
             "symmetry": symmetry_error(h)}
 
 

@@ -130,11 +130,13 @@ from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bot
                       unit_gravity)
 
 #: c in the flow speed v = c sqrt(g H) (dimensionless). Calibrated on a column of H = R = 3 cm
-#: on a level pan (theta 40 deg): with c = 0.33 its front (where h > H / 100) comes within a
-#: cell of its final foot after 2.0 sqrt(H / g) on a 128^2 grid and 3.0 on 256^2, as a
-#: granular column's front stops at about 3 sqrt(H / g) (Lube et al. 2004; Lajeunesse et al.
-#: 2004); the whole field is within 1 % (L1 / volume) of its settled shape after 3.9, 4.0 and
-#: 4.3 sqrt(H / g) on 64^2, 128^2 and 256^2, at any dt.
+#: on a level pan (theta 40 deg), as a granular column's front stops at about 3 sqrt(H / g)
+#: (Lube et al. 2004; Lajeunesse et al. 2004): with c = 0.33 its front (where h > H / 100)
+#: comes within a cell of its final foot after 1.5 sqrt(H / g) on a 128^2 grid and 2.3 on
+#: 256^2 (it was 2.0 and 3.0 with 8 neighbour offsets: a knight move carries material
+#: further; c = 0.25 would give 2.0 and 2.9 again, but 5.7 to within 1 % on 64^2); the whole
+#: field is within 1 % (L1 / volume) of its settled shape after 4.3, 3.5 and 3.4 sqrt(H / g)
+#: on 64^2, 128^2 and 256^2, at any dt (``python -m gib_ros.bench.column_front``).
 FLOW_SPEED_COEFFICIENT = 0.33
 
 #: Courant fraction C: no donor moves more than C cell lengths in one substep (0, 1].

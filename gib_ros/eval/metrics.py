@@ -45,7 +45,14 @@ def shape_error(h, grid, h_ref, grid_ref) -> float:
     return float(diff.sum()) * g.resolution ** 2 / vol_ref
 
 
-def max_slope_deg(h, mask, dx, gravity=None, stencil=8) -> float:
+#: The neighbours a face's slope is measured over by default: 16 (axes, diagonals and knight
+#: moves) read a plane's true slope to within 1 - cos 13.3 deg whatever its direction; the 8
+#: nearest underrate a face whose fall line lies between an axis and a diagonal by up to
+#: 1 - cos 22.5 deg.
+SLOPE_STENCIL = 16
+
+
+def max_slope_deg(h, mask, dx, gravity=None, stencil=SLOPE_STENCIL) -> float:
     """Steepest settled face (deg) against the current gravity: the largest angle to true
     horizontal of the segment between the surface points of two neighbouring cells, over
     pairs of cells inside ``mask`` whose upper point holds material (a bare bottom above a
@@ -56,8 +63,9 @@ def max_slope_deg(h, mask, dx, gravity=None, stencil=8) -> float:
     the surface point (x, y, h) of a cell lies at the true height u . (x, y, h), so a pair
     at grid distance d with height step dh has the angle asin(|u . (d, dh)| / |(d, dh)|),
     exact for any tilt (on a level container atan(|dh| / d)). stencil=8: the 4 axis
-    neighbours (d = dx) and the 4 diagonals (d = dx sqrt 2); 16 adds the knight moves
-    (d = dx sqrt 5). Compare with the angle of repose. 0 for no pairs.
+    neighbours (d = dx) and the 4 diagonals (d = dx sqrt 2); 16 (the default,
+    SLOPE_STENCIL) adds the knight moves (d = dx sqrt 5). Compare with the angle of
+    repose. 0 for no pairs.
     """
     h = np.asarray(h, dtype=float)
     mask = np.asarray(mask, dtype=bool)

@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from ..core.scene import DEFAULTS
-from .metrics import max_slope_deg, potential_energy, volume_drift
+from .metrics import SLOPE_STENCIL, max_slope_deg, potential_energy, volume_drift
 
 LABELS = ("stable", "non-finite", "volume drift", "oscillation", "no settling", "too steep")
 VOLUME_TOL = 1e-9          # relative
@@ -127,7 +127,7 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
                 return True, last_moved
         return False, last_moved
 
-    def steepest(g, stencil=8):
+    def steepest(g, stencil=SLOPE_STENCIL):
         return max_slope_deg(sim.heights, c.mask, c.resolution, g, stencil=stencil)
 
     held_slope, held_settled, held_moving, ok = None, None, 0, True
@@ -138,12 +138,12 @@ def classify(sim, dt=1.0 / 60.0, tilt_deg=0.0, ramp_s=0.5, hold_s=0.5, max_time_
     if ok and tilt_deg:
         held_settled, held_moving = settle(tilt_deg, at_least=n_hold)
         if "non-finite" not in flags:
-            held_slope = steepest(tilt_gravity(tilt_deg, azimuth_deg), 16)
+            held_slope = steepest(tilt_gravity(tilt_deg, azimuth_deg))
         for a in down:
             if frames >= budget or frame(a) is None:
                 break
     settled, moving = settle(0.0) if "non-finite" not in flags else (False, 0)
-    slope, slope16 = ((steepest(None), steepest(None, 16)) if "non-finite" not in flags
+    slope, slope16 = ((steepest(None, 8), steepest(None)) if "non-finite" not in flags
                       else (float("nan"), float("nan")))
     if "non-finite" not in flags:
         if not settled or held_settled is False:

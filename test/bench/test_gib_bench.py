@@ -78,3 +78,14 @@ def test_node_by_size_rows_and_the_node_row(monkeypatch, capsys):
     for r in rows:
         assert r["samples"] > 0 and r["marker_rate_hz"] > 0.0
         assert 0.0 < r["latency_ms_p50"] <= r["latency_ms_p99"] <= r["latency_ms_max"]
+
+
+def test_the_column_front_run_stops_in_the_granular_time_scale():
+    """The calibration run of the avalanche's flow speed (gib_ros.bench.column_front) on a
+    coarse grid: the front stops before the field is within 1 % of its shape, which comes
+    before the last cell sleeps, all within a few sqrt(H / g) (the figures on finer grids
+    are in FLOW_SPEED_COEFFICIENT's note)."""
+    from gib_ros.bench.column_front import column_front
+    row = column_front(64)
+    assert 0.0 < row["front"] < row["within_1pct"] < row["sleep"]
+    assert 1.0 < row["within_1pct"] < 5.0

@@ -77,7 +77,7 @@ def test_the_knight_moves_see_an_off_axis_face_the_eight_neighbours_underrate(fa
     plane = 1.0 - s * (xx * math.cos(a) + yy * math.sin(a))
     m = np.ones((n, n), dtype=bool)
     assert max_slope_deg(plane, m, dx, stencil=16) == pytest.approx(42.0, abs=0.1)
-    eight = max_slope_deg(plane, m, dx)
+    eight = max_slope_deg(plane, m, dx, stencil=8)
     off = math.radians(min(facing, 45.0 - facing))          # to the nearest of the 8
     assert eight == pytest.approx(math.degrees(math.atan(s * math.cos(off))), abs=1e-9)
 
