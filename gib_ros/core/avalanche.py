@@ -275,7 +275,7 @@ def pair_thresholds(up: np.ndarray, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lists, state,
+def _frame(h, b, phi, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lists, state,
            flux, share_sum, shares, n_shares, inscale, rate, hup, cap_out, cap_in, indeg, inflow,
            order, donors, keep, changed, snap, record, clock, dt, dx, speed_coeff, g, courant,
            tol, recording):
@@ -293,7 +293,8 @@ def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lis
     at its brim is a sink: it takes any inflow, and what rises above the brim leaves.
     ``drop``: the bottom's steepest drop across an offset (m, from :func:`_thresholds`);
     ``via`` (:data:`_VIA`) the offsets a knight move passes over, looked at when
-    ``any_blocked``. Scratch: shares (n, 16) and n_shares (a donor's offsets that get a
+    ``any_blocked``. Scratch: phi (n,) (h + b, filled at the start and kept with h: one
+    gather a pair instead of two), shares (n, 16) and n_shares (a donor's offsets that get a
     share, the first n_shares[i] of row i), flux (n, 16) (in the same places: their weights,
     then their fluxes), share_sum, inscale (what the uphill sweep scales a cell's inflows
     by), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 16) gets
@@ -323,6 +324,8 @@ def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lis
 
     n = h.shape[0]
     K = nb.shape[1]
+    for j in range(n):                   # the potential, gathered once a pair (not h and b)
+        phi[j] = h[j] + b[j]
     excess = np.empty(K)                 # a donor's excess per offset (0: no flow)
     near = np.zeros(8, dtype=np.bool_)   # is its neighbour at each of the 8 nearest blocked
     cur = state[0]
@@ -353,10 +356,10 @@ def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lis
                 hi = h[i]
                 if blocked[i] or not hi > 0.0:
                     continue
-                phi_i = hi + b[i]
+                phi_i = phi[i]
                 for o in range(K):
                     k = nb[i, o]
-                    if phi_i - (h[k] + b[k]) - thr[o] > tol and not blocked[k]:
+                    if phi_i - phi[k] - thr[o] > tol and not blocked[k]:
                         waiting = True
                         break
                 if waiting:
@@ -385,12 +388,12 @@ def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lis
             hi = h[i]
             if hi <= 0.0:
                 continue
-            phi_i = hi + b[i]
+            phi_i = phi[i]
             emax = 0.0
             waits = False
             for o in range(K):                     # without branches on the data: a wall
                 k = nb[i, o]                       # (k == i) has e = -T_o < 0 < tol
-                e = phi_i - (h[k] + b[k]) - thr[o]
+                e = phi_i - phi[k] - thr[o]
                 over = e > tol
                 held = False
                 if any_blocked:                    # a knight move (after the 8 nearest)
@@ -519,9 +522,11 @@ def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lis
                     if f > 0.0:
                         out += f
                         h[k] += f
+                        phi[k] = h[k] + b[k]
                         changed[k] |= 1
                 if out > 0.0:
                     h[i] -= out
+                    phi[i] = h[i] + b[i]
                     changed[i] |= 2
                     moved += out
             if recording:
@@ -548,6 +553,7 @@ def _frame(h, b, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lis
                     poured += h[i] - brim[i]     # it may end lower than it began (the
                     h[i] = brim[i]               # slide or a collapse left it above the
                     changed[i] |= 2              # brim), so it wakes its neighbours too
+                phi[i] = h[i] + b[i]
                 snap[i] = h[i]
                 if changed[i] & 2:
                     for o in range(K):
@@ -749,6 +755,7 @@ class Avalanche:
         self._shares = np.zeros((n, N_OFFSETS), dtype=np.int8)
         self._n_shares = np.zeros(n, dtype=np.int8)
         self._inscale = np.ones(n)
+        self._phi = np.zeros(n)
         self._rate = np.zeros(n)
         self._hup = np.zeros(n)
         self._cap_out = np.zeros(n)
@@ -985,7 +992,7 @@ class Avalanche:
             self.substeps, self.elapsed, self.poured = 0, 0.0, 0.0
             return 0.0, 0.0
         moved, nsub, t, poured = _frame(
-            h, st.b, self._nb, self._dist, st.thr, st.drop, _VIA, blk,
+            h, st.b, self._phi, self._nb, self._dist, st.thr, st.drop, _VIA, blk,
             blk is not self._unblocked, self._brim, st.mark, st.lists, st.counters, self._flux,
             self._share_sum, self._shares, self._n_shares, self._inscale, self._rate, self._hup,
             self._cap_out, self._cap_in, self._indeg, self._inflow, self._order, self._donors,
