@@ -590,8 +590,9 @@ WAKE_GIVEN, WAKE_CHANGED, WAKE_UNSTABLE, WAKE_CHANGED_OR_UNSTABLE = 0, 1, 2, 3
 
 
 @njit
-def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
-    """Wake cells and their 16 neighbours (put them on the awake list), by ``mode``:
+def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, state):
+    """Wake cells and their 16 neighbours (put them on the awake list), by ``mode``
+    (``phi``: scratch for the potential h + b):
 
     * WAKE_GIVEN: the cells ``where`` (indices);
     * WAKE_CHANGED: every cell whose height differs from ``snap`` (what this stage last
@@ -622,6 +623,9 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
     epoch = state[2]
     found = 0
     n = where.size if mode == WAKE_GIVEN else h.size
+    if mode == WAKE_UNSTABLE or mode == WAKE_CHANGED_OR_UNSTABLE:
+        for j in range(n):               # every cell is looked at: the potential first
+            phi[j] = h[j] + b[j]
     start = 0
     if mode == WAKE_CHANGED:             # most often nothing changed: skip to the first
         while start < n:                 # block of 64 cells in which one did, counting
@@ -645,16 +649,22 @@ def _wake_cells(mode, where, h, snap, b, nb, opp, thr, tol, mark, lists, state):
                     continue
             # a pair over threshold: out of i if it holds material; with WAKE_CHANGED also
             # into i, from a neighbour holding material (a wall, k == i, is never over it)
-            into = mode == WAKE_CHANGED
             hi = h[i]
-            phi_i = hi + b[i]
-            for o in range(K):
-                k = nb[i, o]
-                phi_k = h[k] + b[k]
-                if hi > 0.0 and phi_i - phi_k - thr[o] > tol:
-                    over = True
-                if into and h[k] > 0.0 and phi_k - phi_i - thr[opp[o]] > tol:
-                    over = True
+            if mode == WAKE_CHANGED:
+                phi_i = hi + b[i]
+                for o in range(K):
+                    k = nb[i, o]
+                    phi_k = h[k] + b[k]
+                    if hi > 0.0 and phi_i - phi_k - thr[o] > tol:
+                        over = True
+                    if h[k] > 0.0 and phi_k - phi_i - thr[opp[o]] > tol:
+                        over = True
+            elif hi > 0.0:                   # only out of i: the largest excess, one
+                phi_i = phi[i]               # gather a pair and no branch
+                most = -math.inf
+                for o in range(K):
+                    most = max(most, phi_i - phi[nb[i, o]] - thr[o])
+                over = most > tol
         if over or changed:
             found += 1
         if over:                         # i and its 16 neighbours
@@ -899,8 +909,8 @@ class Avalanche:
                            or w.min() < 0 or w.max() >= self.n):
                 raise ValueError(f"where: cell indices must be integers in [0, {self.n})")
             idx = w.reshape(-1)
-        _wake_cells(WAKE_GIVEN, idx.astype(np.int64), st.snap, st.snap, st.b, self._nb,
-                    _OPPOSITE, st.thr, 0.0, st.mark, st.lists, st.counters)
+        _wake_cells(WAKE_GIVEN, idx.astype(np.int64), st.snap, st.snap, st.b, self._phi,
+                    self._nb, _OPPOSITE, st.thr, 0.0, st.mark, st.lists, st.counters)
 
     def wake_changed(self, h, state=None) -> int:
         """Wake the cells whose height differs from what this stage last left and that are in
@@ -925,8 +935,8 @@ class Avalanche:
     def _wake_pass(self, mode, h, st):
         """One :func:`_wake_cells` pass over every cell (``mode``: WAKE_CHANGED,
         WAKE_UNSTABLE or WAKE_CHANGED_OR_UNSTABLE) on the heights ``h``; how many it found."""
-        return _wake_cells(mode, self._no_indices, h, st.snap, st.b, self._nb, _OPPOSITE, st.thr,
-                           self.tolerance, st.mark, st.lists, st.counters)
+        return _wake_cells(mode, self._no_indices, h, st.snap, st.b, self._phi, self._nb,
+                           _OPPOSITE, st.thr, self.tolerance, st.mark, st.lists, st.counters)
 
     def start(self, h, state=None) -> int:
         """Begin on the heights ``h`` with a fresh state: they become what this stage left,

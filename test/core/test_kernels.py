@@ -183,7 +183,7 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
         st_.snap_valid = True
         st_.counters[1] = 0                           # nothing awake, a new epoch
         st_.counters[2] += 1
-        _wake_cells(mode, av._no_indices, h, st_.snap, st_.b, nb, _OPPOSITE, st_.thr,
+        _wake_cells(mode, av._no_indices, h, st_.snap, st_.b, np.zeros(n), nb, _OPPOSITE, st_.thr,
                     av.tolerance, st_.mark, st_.lists, st_.counters)
         awake = st_.lists[st_.counters[0], :st_.counters[1]]
         assert np.unique(awake).size == awake.size    # each cell once
