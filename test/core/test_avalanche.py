@@ -392,10 +392,10 @@ def l1(a, ref):
     return float(np.abs(a - ref).sum() / ref.sum())
 
 
-# Measured (see the branch report): L1 0.007 (aspect 0.3), 0.035 (1), 0.047 (3) on 128^2.
-# An 8-neighbour stencil settles an octagonal pile: between the octagonal and the round cone
-# of the same volume the L1 is 0.044, so aspects 1 and 3 cannot reach 0.03 with 8 neighbours.
-@pytest.mark.parametrize("aspect, bound", [(0.3, 0.03), (1.0, 0.04), (3.0, 0.05)])
+# Measured on 128^2: L1 0.0042 (aspect 0.3), 0.022 (1), 0.038 (3) over the 16 offsets; with
+# the 8 axis and diagonal ones 0.007, 0.035 and 0.047 (they settle an octagonal pile: between
+# the octagonal and the round cone of the same volume the L1 is 0.044).
+@pytest.mark.parametrize("aspect, bound", [(0.3, 0.01), (1.0, 0.03), (3.0, 0.045)])
 def test_squat_cylinder_ends_at_its_least_motion_equilibrium(aspect, bound):
     cont = round_pan(128)
     start = eq.column(cont, H / aspect, H)
