@@ -276,9 +276,8 @@ def pair_thresholds(up: np.ndarray, dx: float, tan_repose: float) -> np.ndarray:
 
 @njit
 def _frame(h, b, phi, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lists, state,
-           flux, share_sum, shares, n_shares, inscale, rate, hup, cap_out, cap_in, indeg, inflow,
-           order, donors, keep, changed, snap, record, clock, dt, dx, speed_coeff, g, courant,
-           tol, recording):
+           flux, shares, n_shares, per_cell, indeg, order, donors, keep, changed, snap, record,
+           clock, dt, dx, speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: whole substeps until the next one does not fit in the time
     carried in (``clock[0]``) plus dt, or every cell sleeps; the time left over is carried
     out in ``clock[0]``, and ``clock[1]`` is 1 when a substep waits for it. Cells held
@@ -296,11 +295,22 @@ def _frame(h, b, phi, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark
     ``any_blocked``. Scratch: phi (n,) (h + b, filled at the start and kept with h: one
     gather a pair instead of two), shares (n, 16) and n_shares (a donor's offsets that get a
     share, the first n_shares[i] of row i), flux (n, 16) (in the same places: their weights,
-    then their fluxes), share_sum, inscale (what the uphill sweep scales a cell's inflows
-    by), rate, cap_out, cap_in, indeg, order, donors, keep, changed. ``record`` (n, 16) gets
+    then their fluxes), per_cell (n, 8): a cell's share_sum, inscale (what the uphill sweep
+    scales its inflows by), rate, hup, cap_out, cap_in and inflow, then indeg, order,
+    donors, keep, changed. ``record`` (n, 16) gets
     the fluxes (m) of every substep added when ``recording``. Returns (moved height summed
     over cells (m), substeps run, seconds they simulated, height poured over the brim (m)).
     """
+    # a cell's per-substep numbers side by side in one row of ``per_cell`` (one cache line:
+    # the downhill sweep visits cells in flow order, not in memory order)
+    share_sum = per_cell[:, 0]
+    inscale = per_cell[:, 1]
+    rate = per_cell[:, 2]
+    hup = per_cell[:, 3]
+    cap_out = per_cell[:, 4]
+    cap_in = per_cell[:, 5]
+    inflow = per_cell[:, 6]
+
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
         if mark[j] != stamp:
             mark[j] = stamp
@@ -761,17 +771,11 @@ class Avalanche:
         self._nb = np.ascontiguousarray(cells.flow_stencil.T, dtype=np.int32)
         self._dist = np.asarray(cells.flow_distance, dtype=np.float64)
         self._flux = np.zeros((n, N_OFFSETS))
-        self._share_sum = np.zeros(n)
+        self._per_cell = np.zeros((n, 8))      # share_sum, inscale, rate, hup, caps, inflow
         self._shares = np.zeros((n, N_OFFSETS), dtype=np.int8)
         self._n_shares = np.zeros(n, dtype=np.int8)
-        self._inscale = np.ones(n)
         self._phi = np.zeros(n)
-        self._rate = np.zeros(n)
-        self._hup = np.zeros(n)
-        self._cap_out = np.zeros(n)
-        self._cap_in = np.zeros(n)
         self._indeg = np.zeros(n, dtype=np.int32)
-        self._inflow = np.zeros(n)
         self._order = np.zeros(n, dtype=np.int32)
         self._donors = np.zeros(n, dtype=np.int32)
         self._keep = np.zeros(n, dtype=np.uint8)
@@ -1004,8 +1008,7 @@ class Avalanche:
         moved, nsub, t, poured = _frame(
             h, st.b, self._phi, self._nb, self._dist, st.thr, st.drop, _VIA, blk,
             blk is not self._unblocked, self._brim, st.mark, st.lists, st.counters, self._flux,
-            self._share_sum, self._shares, self._n_shares, self._inscale, self._rate, self._hup,
-            self._cap_out, self._cap_in, self._indeg, self._inflow, self._order, self._donors,
+            self._shares, self._n_shares, self._per_cell, self._indeg, self._order, self._donors,
             self._keep, self._changed, st.snap, self._record, st.clock, dt, self.dx,
             self.speed_coefficient, STANDARD_GRAVITY, self.courant, self.tolerance, record)
         self.substeps = int(nsub)
