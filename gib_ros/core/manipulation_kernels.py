@@ -13,15 +13,17 @@ from .compiled import njit
 
 @njit
 def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, courant0, courant1,
-                   threshold0, threshold1, weight0, weight1, steepest0, steepest1, n_sub,
-                   film_height, negligible):
+                   threshold0, threshold1, weight0, weight1, steepest0, steepest1, alone0,
+                   alone1, n_sub, film_height, negligible):
     """Run ``n_sub`` substeps of the slide on ``h`` in place. Per axis a (0 and 1; an axis of
     index -1 is not used): ``stencil[axis_a]`` the downhill neighbour of each cell (itself
     at a wall; the rows of :attr:`gib_ros.core.container.CellVectors.stencil`), where with
     ``use_blocked`` a cell of ``blocked`` and its neighbours read as walls to each other;
     ``courant_a`` (the share of a column that moves on along a in a substep), ``threshold_a``
     (friction drop, m), ``weight_a`` (the axis' share of a film), ``steepest_a`` (the
-    largest stable drop to that neighbour, m: the avalanche's repose threshold).
+    largest stable drop to that neighbour, m: the avalanche's repose threshold),
+    ``alone_a`` (whether the bottom's own slope along a, without the other axis' share,
+    is past friction).
 
     A substep visits the cells in ``order``, in which every cell comes after its downhill
     neighbours (:meth:`gib_ros.core.container.CellVectors.downhill_first`), so a column
@@ -32,20 +34,26 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     column in front moved on all of its own share or was empty; onto one held in front (by
     a wall, the tool, or what they hold) no more than levels the two, so a layer packs
     against what holds it to an even thickness and no column grows thicker than what feeds
-    it (nothing climbs: the bottom falls towards the held one). A face steeper than
+    it (nothing climbs: the bottom falls towards the held one). A column held along one
+    axis (a wall, the tool or a held column in front) slides on along the other only where
+    the bottom alone falls past friction along it (``alone``): the wall takes the push
+    along the held axis, and what is left of gravity along the other no longer overcomes
+    the friction of the bottom (Coulomb: tan(tilt) |d_a| > tan(mu)), so a pile pressed
+    against a wall across the fall line does not creep along it. A face steeper than
     ``steepest`` runs down half its excess (at most the column's share). What is below
     ``negligible`` stops. Stops early once a substep moves nothing. Returns (moved
     height summed over cells and substeps (m), whether any height changed)."""
     n_axes = 2 if axis1 >= 0 else 1
     if axis0 < 0:
-        axis0, courant0, threshold0, weight0, steepest0 = (axis1, courant1, threshold1,
-                                                           weight1, steepest1)
+        axis0, courant0, threshold0, weight0, steepest0, alone0 = (
+            axis1, courant1, threshold1, weight1, steepest1, alone1)
         n_axes = 1
     axes = (axis0, axis1)
     courant = (courant0, courant1)
     threshold = (threshold0, threshold1)
     weight = (weight0, weight1)
     steepest = (steepest0, steepest1)
+    alone = (alone0, alone1)
     total = courant0 + (courant1 if n_axes == 2 else 0.0)
     # an axis' share of a column's outflow onto a held one (a division per cell took a
     # fifth of a substep)
@@ -72,14 +80,20 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
             phi_i = hi + b[i]
             film = hi < film_height
             out = 0.0
+            k0 = neighbour(0, i)
+            k1 = neighbour(1, i) if n_axes == 2 else i
+            # held along an axis: a wall, the tool or a held column in front along it
+            held0 = n_axes == 2 and (k0 == i or not free[k0])
+            held1 = n_axes == 2 and (k1 == i or not free[k1])
             for a in range(n_axes):
-                k = neighbour(a, i)
+                k = k0 if a == 0 else k1
                 if k == i:               # a wall (or the tool) in front: it stays
                     continue
                 q = 0.0
                 drop = phi_i - (h[k] + b[k])
-                if drop > threshold[a]:          # the surface falls faster than friction
-                    q = weight[a] * hi if film else courant[a] * hi
+                other_held = held1 if a == 0 else held0
+                if drop > threshold[a] and (alone[a] or not other_held):
+                    q = weight[a] * hi if film else courant[a] * hi   # it slides on
                     if not free[k]:              # the one in front is held: no more than
                         q = min(q, max(0.0, 0.5 * (hi - h[k])) * held[a])  # levels
                 if drop > steepest[a]:           # steeper than repose: runs down over it

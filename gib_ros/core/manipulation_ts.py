@@ -18,7 +18,11 @@ force" and that a GIB in a tilted container slides to the lower part (Fig. 2). O
   slope (``phi_A - phi_B > dx tan(mu) |d|``) and the neighbour moved on or was empty; onto
   a neighbour that is held (by the wall, the tool, or what they hold) a column pours at
   most what levels the two, so a layer packs against the low wall to an even thickness,
-  nothing grows thicker than what feeds it and nothing climbs. A layer over the whole
+  nothing grows thicker than what feeds it and nothing climbs. A column held along one
+  axis of the downhill direction slides on along the other only where the bottom's slope
+  along that axis alone is past friction (tan(tilt) |d_a| > tan(mu), Coulomb on what is left
+  of gravity once the wall takes the push): a heap pressed against a wall across the fall
+  line rests there instead of creeping along it. A layer over the whole
   bottom is held by the wall; a heap slides until it meets the wall and packs against it,
   its surface free to keep any slope up to the angle of repose (the collapse models and
   the avalanche see to that), so a moderately tilted skillet holds its rice as a real one
@@ -145,6 +149,8 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
     column whose surface falls to its neighbour by more than the friction drop passes its
     Courant share if the column in front moved on or was empty; onto a held one it pours no
     more than levels the two (no overshoot, so a held pile never grows past what feeds it);
+    a column held along one axis slides along the other only if the bottom alone falls past
+    friction along it;
     a film under FILM_HEIGHT moves on whole; a surface falling more steeply than the angle
     of repose (the avalanche's threshold for the pair) runs down over the pile in front,
     half its excess a substep, held or not;
@@ -163,10 +169,11 @@ def _no_block(n: int) -> np.ndarray:
 
 def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
-    ux, uy, _ = vector_floats(up)
+    ux, uy, uz = vector_floats(up)
     sin_a = math.hypot(ux, uy)
     if n_sub <= 0 or sin_a < 1e-12:
         return 0.0, False
+    tan_tilt = sin_a / uz                           # the bottom's slope
     d = (-ux / sin_a, -uy / sin_a)                  # downhill direction on the bottom
     ax, ay = abs(d[0]), abs(d[1])
     share = ax + ay
@@ -190,7 +197,8 @@ def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
         h, b, cells.stencil, order, blocked if use_blocked else _no_block(cells.n), use_blocked,
         axis_x, axis_y, SLIDE_COURANT * ax / share, SLIDE_COURANT * ay / share,
         drop(tan_friction, ax), drop(tan_friction, ay), ax / share, ay / share,
-        repose[axis_x] if axis_x >= 0 else 0.0, repose[axis_y] if axis_y >= 0 else 0.0, n_sub,
+        repose[axis_x] if axis_x >= 0 else 0.0, repose[axis_y] if axis_y >= 0 else 0.0,
+        tan_tilt * ax > tan_friction, tan_tilt * ay > tan_friction, n_sub,
         FILM_HEIGHT, SETTLE_TOLERANCE * dx)
     return float(moved), bool(changed)
 

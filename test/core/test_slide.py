@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from gib_ros.core import Scene, SimState
+from gib_ros.core import Scene, SimState, Simulator
 from gib_ros.core.avalanche import SETTLE_TOLERANCE, repose_thresholds
 from gib_ros.core.gravity import (STANDARD_GRAVITY, gravity_from_quaternion, orient,
                                   quaternion_from_tilt)
 from gib_ros.core.manipulation_ts import (FILM_HEIGHT, MAX_SLIDE_SPEED, SLIDE_COURANT, slide,
                                           slide_speed, slide_stage, substeps_for)
+from gib_ros.eval.stability import tilt_gravity
 
 DX = 0.01
 N = 12
@@ -266,3 +267,45 @@ def test_the_slide_runs_down_only_what_the_avalanche_holds_over_threshold(
     moved = slide(h, o.b, cells, dx, o.up, 1e9, 1, tan_t)
     assert (moved > 0.0) == bool(np.any(fluxes >= negligible))
     assert (moved > 0.0) == (not np.array_equal(h, before))
+
+
+def _pile_against_a_wall(azimuth_deg, tilt_deg, seconds=10.0):
+    """A 40 deg pile in a 20 cm square pan tilted ``tilt_deg`` (past the 18 deg of friction)
+    towards ``azimuth_deg``, held: (seconds until nothing moves or ``seconds``, the pile's x
+    centroid (m) at the end of the ramp and at the end)."""
+    square = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
+    sim = Simulator({"container": {"shape": "polygon", "vertices": square},
+                     "resolution": 0.005, "wall_height": 0.05,
+                     "initial": {"preset": "pile", "volume": 2e-4, "angle_deg": 40.0}})
+    x, _ = sim.container.grid_xy()
+
+    def centroid():
+        return float((sim.heights * x).sum() / sim.heights.sum())
+
+    for i in range(30):
+        sim.step(gravity=tilt_gravity(tilt_deg * (i + 1) / 30, azimuth_deg))
+    start, t = centroid(), 0.0
+    while t < seconds and sim.step(gravity=tilt_gravity(tilt_deg, azimuth_deg)).moved:
+        t += 1 / 60
+    return t, start, centroid()
+
+
+@pytest.mark.parametrize("azimuth", [93.0, 88.0])
+def test_a_pile_pressed_against_a_wall_across_the_fall_line_does_not_creep_along_it(azimuth):
+    """Tilted 25 deg nearly along y, the pile slides to the +y wall and rests: along x what
+    is left of gravity, tan 25 deg |cos azimuth| = 0.02 to 0.03, is far below friction
+    (tan 18 deg = 0.32). When a held column still slid along the other axis at that axis'
+    share, the pile crept along the wall and moved 9 to 13 mm in x in 10 s, never at
+    rest."""
+    t, start, end = _pile_against_a_wall(azimuth, 25.0)
+    assert t < 5.0
+    assert abs(end - start) < 0.001
+
+
+def test_a_pile_slides_along_the_wall_where_the_bottom_alone_falls_past_friction_along_it():
+    """Tilted 35 deg towards 60 deg, the slope along x alone, tan 35 deg cos 60 deg = 0.35,
+    is past friction (0.32): held by the +y wall the pile still slides along it towards the
+    +x corner (its centroid moves 2 cm) and then rests."""
+    t, start, end = _pile_against_a_wall(60.0, 35.0)
+    assert t < 10.0
+    assert end - start > 0.01
