@@ -8,14 +8,14 @@ through a tilt that ramps up over 0.5 s, is held until the GIB settles, and ramp
 (:func:`gib_ros.eval.stability.classify`), and checks:
 
 * no settled face steeper than the angle of repose + SLOPE_TOL_DEG against the gravity it
-  settled under (8-neighbour pairs; under the held tilt and back on the level);
+  settled under (over 16 neighbours; under the held tilt and back on the level);
 * every run settles (under the held tilt and after the release);
 * volume + spilled stays the initial volume (relative 1e-9); heights finite and >= 0;
 * on the level, the potential energy never rises.
 
 The grid: initial piles with flanks of 45, 70 and 89 deg, cylinders of aspect 0.3, 1 and
 3, a cliff, a notch, a random layer and a spike; tilts of 0 to 70 deg about y on the
-skillet, and of 25 and 50 deg towards two directions off the grid's axes on the polygons;
+skillet, and of 25 and 50 deg towards :data:`AZIMUTHS_DEG` on the polygons;
 317 to 16,000 vertices; dt 1/240 to 1/5 s (:func:`runs` lists the combinations).
 """
 from __future__ import annotations
@@ -45,8 +45,11 @@ TILTS_DEG = (0.0, 25.0, 45.0, 70.0)
 #: turn in deg).
 POLYGONS = {"triangle": (3, 10.0), "square": (4, 20.0), "hexagon": (6, 5.0)}
 POLYGON_RADIUS = 0.14
-#: Downhill directions off the grid's axes (deg from +x towards +y) of the polygon runs.
-AZIMUTHS_DEG = (37.0, 115.0)
+#: Downhill directions (deg from +x towards +y) of the polygon runs: two well off the grid's
+#: axes, and one 3 deg off the y axis, where a pile held by a wall across the fall line has
+#: almost nothing of gravity left along the wall (with held columns sliding on along it at
+#: that axis' share, 2 of these 24 runs never settled).
+AZIMUTHS_DEG = (37.0, 115.0, 93.0)
 VERTICES = (317, 1343, 4000, 16000)
 DTS = (1.0 / 240.0, 1.0 / 60.0, 1.0 / 5.0)
 VOLUME = 3e-4          # m^3 of the pile and spike presets
