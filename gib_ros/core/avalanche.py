@@ -275,9 +275,9 @@ def pair_thresholds(up: np.ndarray, dx: float, tan_repose: float) -> np.ndarray:
 # update per array, about 25 ns here, which made the awake-list loops 30 times slower.
 
 @njit
-def _frame(h, b, phi, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark, lists, state,
-           flux, shares, n_shares, per_cell, indeg, order, donors, keep, changed, snap, record,
-           clock, dt, dx, speed_coeff, g, courant, tol, recording):
+def _frame(h, b, phi, nb, dist, thr, drop, opp, via, blocked, any_blocked, brim, mark, lists,
+           state, flux, shares, n_shares, per_cell, indeg, order, donors, keep, changed, snap,
+           record, clock, dt, dx, speed_coeff, g, courant, tol, recording):
     """One frame of dt seconds: whole substeps until the next one does not fit in the time
     carried in (``clock[0]``) plus dt, or every cell sleeps; the time left over is carried
     out in ``clock[0]``, and ``clock[1]`` is 1 when a substep waits for it. Cells held
@@ -547,9 +547,10 @@ def _frame(h, b, phi, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark
                         record[i, o] += flux[i, r] * inscale[nb[i, o]]
         # the next substep's cells: one that gave or received (its height clamped at 0 and
         # at its brim, and remembered), a blocked or waiting one (when nothing could flow,
-        # only those); one that gave or poured over the brim wakes its neighbours too: their
-        # drops towards it may have risen, so they may give now. One that only received
-        # does not: its neighbours' drops towards it fell, and it gives to them, if at all,
+        # only those); one that gave or poured over the brim wakes those of its neighbours
+        # whose pair towards it it brought over threshold (their other pairs did not change,
+        # and a sleeping cell has none over it), so they give now. One that only received
+        # wakes none: its neighbours' drops towards it fell, and it gives to them, if at all,
         # from its own place on the list.
         n2 = 0
         for p in range(count):
@@ -565,10 +566,12 @@ def _frame(h, b, phi, nb, dist, thr, drop, via, blocked, any_blocked, brim, mark
                     changed[i] |= 2              # brim), so it wakes its neighbours too
                 phi[i] = h[i] + b[i]
                 snap[i] = h[i]
-                if changed[i] & 2:
+                if changed[i] & 2:       # it fell: a neighbour whose pair towards it
+                    phi_i = phi[i]       # is now over threshold may give to it
                     for o in range(K):
                         j = nb[i, o]
-                        if j != i:
+                        if (j != i and mark[j] != epoch + 1 and h[j] > 0.0
+                                and phi[j] - phi_i - thr[opp[o]] > tol):
                             n2 = add(j, epoch + 1, 1 - cur, n2)
         cur = 1 - cur
         count = n2
@@ -1006,7 +1009,7 @@ class Avalanche:
             self.substeps, self.elapsed, self.poured = 0, 0.0, 0.0
             return 0.0, 0.0
         moved, nsub, t, poured = _frame(
-            h, st.b, self._phi, self._nb, self._dist, st.thr, st.drop, _VIA, blk,
+            h, st.b, self._phi, self._nb, self._dist, st.thr, st.drop, _OPPOSITE, _VIA, blk,
             blk is not self._unblocked, self._brim, st.mark, st.lists, st.counters, self._flux,
             self._shares, self._n_shares, self._per_cell, self._indeg, self._order, self._donors,
             self._keep, self._changed, st.snap, self._record, st.clock, dt, self.dx,

@@ -279,10 +279,34 @@ def test_only_cells_near_a_write_wake_and_the_rest_costs_nothing():
     assert av.step(h, 1 / 60) > 0.0
 
 
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(shape=shapes, n=st.integers(6, 20), seed=st.integers(0, 2 ** 31),
+       roll=st.floats(-45, 45), pitch=st.floats(-45, 45),
+       dt=st.sampled_from([1 / 960, 1 / 240, 1 / 60, 0.2]))
+def test_after_every_frame_the_donor_of_every_pair_over_threshold_is_awake(
+        shape, n, seed, roll, pitch, dt):
+    """The active region's invariant, checked against every pair with numpy after every
+    frame: a cell holding material with a pair over threshold (excess > tol, into an inside
+    cell) is on the awake list, so nothing over threshold is left to sleep. A cell that fell
+    wakes only the neighbours whose pair towards it it brought over threshold."""
+    cont = make(shape, n)
+    g = gravity_from_quaternion(*quaternion_from_tilt(roll, pitch))
+    h = random_field(cont, seed, 3, 0.006)
+    av = Avalanche(cont, TAN, gravity=g)
+    av.start(h)
+    for _ in range(30):
+        av.step(h, dt)
+        over = (excess(av, h) > av.tolerance).any(axis=1)
+        assert set(np.flatnonzero(over).tolist()) <= set(av.awake().tolist())
+        if av.settled:
+            break
+
+
 def test_a_cell_that_only_received_does_not_wake_its_neighbours():
-    """After one substep of a spike on a level pan, the spike (it gave), its 16 neighbours
-    (its 8 nearest received) are awake, and nothing further out: a receiver's
-    neighbours' drops towards it only fell, so they cannot start to give to it."""
+    """After one substep of a spike on a level pan, the spike (it gave) and its 8 nearest
+    neighbours (they received) are awake, and nothing further out: a receiver's neighbours'
+    drops towards it only fell, so they cannot start to give to it, and the bare cells a
+    knight move away have no pair over threshold towards the spike."""
     cont = square(21)
     cells = cont.cells
     av = Avalanche(cont, TAN)
@@ -293,7 +317,7 @@ def test_a_cell_that_only_received_does_not_wake_its_neighbours():
     dx = cont.resolution
     tau = COURANT * dx / (av.speed_coefficient * math.sqrt(9.80665 * 0.01))
     assert av.step(h, 1.5 * tau) > 0.0 and av.substeps == 1
-    ring = set(cells.flow_stencil[:, centre].tolist()) | {centre}
+    ring = set(cells.stencil[:, centre].tolist()) | {centre}
     assert set(av.awake().tolist()) == ring
     assert np.count_nonzero(h) == 9
 
