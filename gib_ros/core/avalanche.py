@@ -100,9 +100,11 @@ Lajeunesse, Mangeney-Castelnau & Vilotte 2004, Phys. Fluids 16); see
 :data:`FLOW_SPEED_COEFFICIENT` for the measured figures.
 
 The active region. The kernel visits only awake cells (a list it keeps): a cell that gave,
-or poured over its brim, wakes itself and its 16 neighbours for the next substep (their drops
-towards it may have risen), one that only received wakes itself (its neighbours' drops
-towards it fell, so none of them can start to give to it); a cell that did neither sleeps,
+or poured over its brim, wakes itself for the next substep and those of its 16 neighbours
+whose drop towards it it brought over threshold (only that pair of theirs changed, and a
+sleeping cell has none over threshold), one that only received wakes itself (its
+neighbours' drops towards it fell, so none of them can start to give to it); a cell that
+did neither sleeps,
 unless it is blocked or waits on a blocked neighbour (then it stays awake, so the pair is
 seen when the block lifts). Any pair over threshold therefore has its donor awake (a
 receiver joins the list when a donor gives to it). Work per substep is proportional to the
