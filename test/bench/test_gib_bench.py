@@ -89,3 +89,18 @@ def test_the_column_front_run_stops_in_the_granular_time_scale():
     row = column_front(64)
     assert 0.0 < row["front"] < row["within_1pct"] < row["sleep"]
     assert 1.0 < row["within_1pct"] < 5.0
+
+
+def test_random_pans_draw_the_same_runs_from_a_seed_and_label_them():
+    """gib_ros.bench.random_pans: a seed gives the same scenes; every row is a classify row
+    with what was drawn (a convex pan of 3 to 8 corners, a tilt towards any azimuth)."""
+    import numpy as np
+
+    from gib_ros.bench.random_pans import random_run, run_random
+    assert random_run(np.random.default_rng(7)) == random_run(np.random.default_rng(7))
+    rows = run_random(runs=3, seed=7, max_time_s=5.0)
+    assert [r["run"] for r in rows] == [0, 1, 2]
+    for r in rows:
+        assert 3 <= r["corners"] <= 8 and 0.0 <= r["azimuth_deg"] < 360.0
+        assert r["label"] in ("stable", "no settling")      # 5 s may be short for a drain
+        assert abs(r["volume_drift"]) < 1e-9
