@@ -239,10 +239,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     log = (lambda s: print(s, file=sys.stderr, flush=True))
     rows = run_physics(args.method, args.quick, log=log)
-    out = {"summary": summary(rows), "rows": rows}
-    if args.equilibria:
-        out["equilibria"] = equilibria_rows(log=log)
-    if args.json:
+    extra = {"equilibria": equilibria_rows(log=log)} if args.equilibria else {}
+    return report(rows, args.json, **extra)
+
+
+def report(rows, as_json: bool, **extra) -> int:
+    """Print a check's rows: {"summary", "rows", **extra} as JSON on stdout with ``as_json``,
+    else the summary alone; returns the exit code, 0 when every run is stable, else 1."""
+    out = {"summary": summary(rows), "rows": rows, **extra}
+    if as_json:
         json.dump(out, sys.stdout, indent=1, default=float)
         sys.stdout.write("\n")
     else:

@@ -18,7 +18,6 @@ avalanche's last creep, README "Known limits").
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
@@ -26,7 +25,7 @@ import numpy as np
 
 from ..core import Simulator
 from ..eval.stability import classify
-from .physics import summary
+from .physics import report
 
 SIDES = (3, 8)                      # corners of the pan, inclusive
 RADIUS_M = (0.08, 0.14)
@@ -96,14 +95,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="rows and summary as JSON on stdout")
     args = parser.parse_args(argv)
     log = (lambda s: print(s, file=sys.stderr, flush=True))
-    rows = run_random(args.runs, args.seed, args.max_time, log=log)
-    out = {"summary": summary(rows), "rows": rows}
-    if args.json:
-        json.dump(out, sys.stdout, indent=1, default=float)
-        sys.stdout.write("\n")
-    else:
-        print(json.dumps(out["summary"], indent=1))
-    return 0 if set(out["summary"]["labels"]) <= {"stable"} else 1
+    return report(run_random(args.runs, args.seed, args.max_time, log=log), args.json)
 
 
 if __name__ == "__main__":
