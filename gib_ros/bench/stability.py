@@ -71,8 +71,7 @@ def run_stability(quick: bool = False, models=tuple(METHODS), log=None,
                   max_time_s=30.0) -> list[dict]:
     """Label every run of the sweep (sweep_runs) for each model. Rows: {"model", "factor",
     "value", "label", "flags", "frames", "settled", "max_slope_deg", "max_slope16_deg",
-    "volume_drift",
-    "pe_rise", "seconds", "vertices", "dt", "tilt_deg", "ramp_s"}."""
+    "volume_drift", "pe_rise", "seconds", "vertices", "dt", "tilt_deg", "ramp_s"}."""
     say = log or (lambda *_: None)
     rows = []
     for model in models:

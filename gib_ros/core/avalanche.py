@@ -26,8 +26,9 @@ read 40.03 deg. A knight move passes over two cells (an axis and a diagonal neig
 :data:`_VIA`): a blocked cell there holds the pair, so nothing jumps over a blade one
 cell thick (one outside the container holds nothing: in a convex container the segment
 between two inside cells lies inside).
-Gravity acts on the potential phi = h + b, b the
-tilted bottom (:func:`gib_ros.core.gravity.cell_bottom`), a plane: across a neighbour
+
+Gravity acts on the potential phi = h + b, b the tilted bottom
+(:func:`gib_ros.core.gravity.cell_bottom`), a plane: across a neighbour
 offset o (distance d = |o| dx) the bottom drops by the same db_o for every pair. For the
 surface points P_i, P_j = (x, y, h) of a pair, u . P = u_z phi (+ a constant), u = -g/|g|
 "up" in the container frame, so the face between them makes the angle
@@ -104,21 +105,21 @@ or poured over its brim, wakes itself for the next substep and those of its 16 n
 whose drop towards it it brought over threshold (only that pair of theirs changed, and a
 sleeping cell has none over threshold), one that only received wakes itself (its
 neighbours' drops towards it fell, so none of them can start to give to it); a cell that
-did neither sleeps,
-unless it is blocked or waits on a blocked neighbour (then it stays awake, so the pair is
-seen when the block lifts). Any pair over threshold therefore has its donor awake (a
-receiver joins the list when a donor gives to it). Work per substep is proportional to the
-awake cells; a settled field costs nothing. (With more than an eighth of the cells awake,
-:data:`DENSE_FRACTION_INV`, a substep visits them in cell order, for the memory cache; that
-changes sums only at round-off.) Whoever writes heights or changes gravity wakes the cells
-(:meth:`Avalanche.wake`, :meth:`Avalanche.wake_all`, :meth:`Avalanche.wake_changed`;
-:meth:`Avalanche.set_gravity` wakes all). A change of height wakes a cell only where it is
-in a pair over threshold, so that pair's donor is awake (:func:`_wake_cells`): a layer the
-slide carries on, or an even write, wakes nothing (in the large-pan benchmark the cells
-awake at a frame's end fell from 35,500 to 26,400 on average with this). In a frame, a
-change of gravity wakes only the cells that hold material and have a pair over the new
-threshold, and their neighbours (:meth:`Avalanche.set_orientation`, one compiled pass): a
-tilt costs in proportion to what it sets moving, and faces that keep a margin sleep on.
+did neither sleeps, unless it is blocked or waits on a blocked neighbour (then it stays
+awake, so the pair is seen when the block lifts). Any pair over threshold therefore has its
+donor awake (a receiver joins the list when a donor gives to it). Work per substep is
+proportional to the awake cells; a settled field costs nothing. (With more than an eighth
+of the cells awake, :data:`DENSE_FRACTION_INV`, a substep visits them in cell order, for
+the memory cache; that changes sums only at round-off.) Whoever writes heights or changes
+gravity wakes the cells (:meth:`Avalanche.wake`, :meth:`Avalanche.wake_all`,
+:meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity` wakes all). A change of
+height wakes a cell only where it is in a pair over threshold, so that pair's donor is
+awake (:func:`_wake_cells`): a layer the slide carries on, or an even write, wakes nothing
+(in the large-pan benchmark the cells awake at a frame's end fell from 35,500 to 26,400 on
+average with this). In a frame, a change of gravity wakes only the cells that hold material
+and have a pair over the new threshold, and their neighbours
+(:meth:`Avalanche.set_orientation`, one compiled pass): a tilt costs in proportion to what
+it sets moving, and faces that keep a margin sleep on.
 """
 from __future__ import annotations
 

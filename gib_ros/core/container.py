@@ -32,7 +32,7 @@ MAX_POLYGON_SIDES = 4096
 AXIS_OFFSETS = ((0, 1), (0, -1), (1, 0), (-1, 0))
 DIAGONAL_OFFSETS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 #: The knight moves (drow, dcol): with the axes and diagonals they judge a face in 16
-#: directions, 22.5 deg or less apart, so that a plane's steepest pair reads its true slope
+#: directions, 26.6 deg or less apart, so that a plane's steepest pair reads its true slope
 #: to within cos(13.3 deg) (8 directions: cos(22.5 deg)).
 KNIGHT_OFFSETS = ((1, 2), (2, 1), (1, -2), (2, -1), (-1, 2), (-2, 1), (-1, -2), (-2, -1))
 #: The offsets the avalanche relaxes across (:mod:`gib_ros.core.avalanche`): axes and
