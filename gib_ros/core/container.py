@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .compiled import njit
 from .errors import SceneError
 from .validate import finite_number, number_list, short_repr, vector2
 
@@ -157,6 +158,32 @@ def grid_size(vertices: np.ndarray, resolution: float) -> tuple:
     return nx, ny
 
 
+def cell_volume(h: np.ndarray, cell_area: float) -> float:
+    """Eq. 1 on a cell vector: V = sum h * dx^2 (m^3) of the heights ``h`` (m, a contiguous
+    float64 vector) and the cell area ``cell_area`` (m^2). The one place the GIB's volume
+    is summed: every frame reports it, and the volume checks compare it with the start."""
+    return _height_sum(h) * cell_area
+
+
+@njit
+def _height_sum(h):
+    """sum h (m), compensated (Neumaier's variant of Kahan summation): the error stays at
+    about one rounding of the result whatever the number of cells (a plain running sum
+    can lose up to n of them, numpy's pairwise sum about log2 n), so the volume checks
+    see the rounding of the moves themselves, not of the sum; and one compiled call costs
+    a third of numpy's sum on a small pan."""
+    s = 0.0
+    c = 0.0
+    for x in h:
+        t = s + x
+        if abs(s) >= abs(x):
+            c += (s - t) + x
+        else:
+            c += (x - t) + s
+        s = t
+    return s + c
+
+
 @dataclass(frozen=True, eq=False)
 class Container:
     """The fixed model: polygon, walls and grid. Build with :meth:`Container.build`.
@@ -225,7 +252,8 @@ class Container:
 
     def volume(self, heights: np.ndarray) -> float:
         """Eq. 1: V = sum over the container of f(x, y) = h(x, y) * dx^2 (m^3)."""
-        return float(np.sum(heights[self.mask])) * self.cell_area
+        return cell_volume(np.ascontiguousarray(heights[self.mask], dtype=np.float64),
+                           self.cell_area)
 
     def grid_xy(self) -> tuple:
         """Cell-centre coordinate arrays X, Y (ny x nx, m)."""

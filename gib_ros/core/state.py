@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .container import cell_volume
 from .gravity import LEVEL_GRAVITY, Orientation, orient, unit_gravity
 from .tool import ToolState
 
@@ -66,7 +67,7 @@ class SimState:
         return cls(h=h,
                    orientation=orient(unit_gravity(LEVEL_GRAVITY), cells),
                    collapse=scene.collapse.new_state(),
-                   initial_volume=float(h.sum()) * scene.container.cell_area,
+                   initial_volume=cell_volume(h, scene.container.cell_area),
                    avalanche=None if scene.avalanche is None else scene.avalanche.new_state(),
                    tool=ToolState(cells.n))
 
@@ -78,7 +79,7 @@ class SimState:
 
     def volume(self, container) -> float:
         """GIB volume in the container (m^3), eq. 1."""
-        return float(self.h.sum()) * container.cell_area
+        return cell_volume(self.h, container.cell_area)
 
     def heights_grid(self, container, out=None) -> np.ndarray:
         """The heights as a (rows, cols) array (m), row 0 at the smallest y, 0 outside."""
