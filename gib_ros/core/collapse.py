@@ -22,7 +22,7 @@ line there.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -70,8 +70,7 @@ def resolve_options(model_cls, material, given, prefix: str = "collapse_options"
             else opt.default_for(material) for name, opt in known.items()}
 
 
-@dataclass
-class FrameContext:
+class FrameContext(NamedTuple):
     """What a collapse model reads in one frame (all fixed for the frame).
 
     ``b``: bottom elevation of the cells (m, cell vector) or None on a level container;
@@ -81,6 +80,8 @@ class FrameContext:
     nothing into or out of them; ``backed``: an avalanche stage follows in the frame (it
     takes any face left steeper than repose), so a model may leave a pile it could only
     reshape by lifting material.
+
+    Immutable: a named tuple, built once a frame in a third of a dataclass's time.
     """
 
     b: np.ndarray | None

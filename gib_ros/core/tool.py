@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -185,18 +186,21 @@ class ToolState:
         return self.footprint.size > 0
 
 
-@dataclass
-class ToolOutput:
+class ToolOutput(NamedTuple):
     """What one tool stage did: ``moved`` (m^3 the tool carried, spilled included),
     ``spilled`` (m^3 pushed over the rim), ``blocked`` (the footprint's cell mask, or None
     when the tool holds no cell), ``swept_cells`` (cells the kernel visited), ``event``
-    (a PushEvent when something moved)."""
+    (a PushEvent when something moved). Immutable (a named tuple: every frame makes one)."""
 
     moved: float = 0.0
     spilled: float = 0.0
     blocked: np.ndarray | None = None
     swept_cells: int = 0
     event: PushEvent | None = None
+
+
+#: What a frame without a tool in the pan gets from the tool stage.
+_NO_TOOL = ToolOutput()
 
 
 # -- the compiled kernel -------------------------------------------------------------------
@@ -436,13 +440,13 @@ def tool_stage(scene, state) -> ToolOutput:
     pushed over the rim in ``state.spilled``; returns what it did and the cells it blocks."""
     ts = state.tool
     if ts is None:
-        return ToolOutput()
+        return _NO_TOOL
     if ts.pose is None:
         if ts.at is not None:                      # lifted out: its cells are free again
             ts.blocked[ts.footprint] = False
             ts.footprint = ts.footprint[:0]
             ts.at = None
-        return ToolOutput()
+        return _NO_TOOL
     if ts.pose == ts.at:                           # still: nothing to do
         return ToolOutput(blocked=ts.blocked if ts.present else None)
     c = scene.container
