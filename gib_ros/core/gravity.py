@@ -168,7 +168,10 @@ def tipped_over(u_z: float) -> bool:
 def vector_floats(v) -> tuple:
     """The 3 components of a vector (a numpy array or a sequence) as Python floats: their
     arithmetic is several times faster than numpy scalars', and the frame's stages do it
-    every pass."""
+    every pass. A tuple of 3 floats (an :class:`Orientation`'s ``u``) is returned as it is."""
+    if (type(v) is tuple and len(v) == 3 and type(v[0]) is float and type(v[1]) is float
+            and type(v[2]) is float):
+        return v
     return tuple(v.tolist()) if isinstance(v, np.ndarray) else tuple(map(float, v))
 
 

@@ -96,14 +96,14 @@ def slide_stage(scene, state, dt: float, blocked=None) -> float:
         return 0.0
     m, c = scene.material, scene.container
     v0 = state.slide_speed
-    state.slide_speed = slide_speed(v0, o.up, m.tan_friction, dt)
+    state.slide_speed = slide_speed(v0, o.u, m.tan_friction, dt)
     if state.slide_speed <= 0.0:
         state.slide_progress = 0.0
         return 0.0
     # the distance of the frame: the mean of the speeds at its ends (exact while the
     # acceleration holds, so it does not depend on how the time is cut into frames)
     distance = 0.5 * (v0 + state.slide_speed) * dt
-    state.slide_progress += substeps_for(distance, c.resolution, o.up)
+    state.slide_progress += substeps_for(distance, c.resolution, o.u)
     n_sub = int(state.slide_progress)
     if n_sub == 0:
         return 0.0                                # under way: the next cell in a later frame

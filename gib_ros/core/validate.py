@@ -137,11 +137,12 @@ def short_repr(value, limit: int = 80) -> str:
 # -- step input: plain ValueError ---------------------------------------------------------
 def _components(name: str, value, n: int, what: str) -> tuple:
     """``n`` finite floats from a flat sequence or a numeric array of n elements."""
-    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.size == n:
-        out = tuple(value.reshape(-1).tolist())        # the common case, once a frame
-        if all(map(math.isfinite, out)):
-            return out
-        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
+    if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
+        out = tuple(value.tolist())                    # the common case, once a frame
+        for c in out:
+            if not math.isfinite(c):
+                raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
+        return out
     if isinstance(value, np.ndarray):
         if value.size != n or value.dtype.kind not in "fiu":
             raise ValueError(f"{name} must be {what}, got an array {value.dtype} {value.shape}")
