@@ -117,8 +117,8 @@ height wakes a cell only where it is in a pair over threshold, so that pair's do
 awake (:func:`_wake_cells`): a layer the slide carries on, or an even write, wakes nothing
 (in the large-pan benchmark the cells awake at a frame's end fell from 35,500 to 26,400 on
 average with this). In a frame, a change of gravity wakes only the cells that hold material
-and have a pair over the new threshold, and their neighbours
-(:meth:`Avalanche.set_orientation`, one compiled pass): a tilt costs in proportion to what
+and have a pair over the new threshold (:meth:`Avalanche.set_orientation`, one compiled
+pass, which looks only at cells not awake already): a tilt costs in proportion to what
 it sets moving, and faces that keep a margin sleep on.
 """
 from __future__ import annotations
@@ -607,16 +607,18 @@ WAKE_GIVEN, WAKE_CHANGED, WAKE_UNSTABLE, WAKE_CHANGED_OR_UNSTABLE = 0, 1, 2, 3
 
 @njit
 def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, state):
-    """Wake cells and their 16 neighbours (put them on the awake list), by ``mode``
-    (``phi``: scratch for the potential h + b):
+    """Wake cells (put them on the awake list), by ``mode`` (``phi``: scratch for the
+    potential h + b):
 
-    * WAKE_GIVEN: the cells ``where`` (indices);
+    * WAKE_GIVEN: the cells ``where`` (indices) and their 16 neighbours;
     * WAKE_CHANGED: every cell whose height differs from ``snap`` (what this stage last
       left) and that is in a pair over threshold, either way (excess
       phi_i - phi_k - T_o > ``tol`` with material in the donor i; ``b`` the bottom, ``thr``
       the thresholds, ``opp`` the index of the opposite offset): so the pair's donor,
-      the cell or a neighbour, wakes; ``snap`` takes the new heights;
-    * WAKE_UNSTABLE: every cell that holds material and has a pair over threshold: after a
+      the cell or a neighbour, wakes (the cell and its 16 neighbours); ``snap`` takes the
+      new heights;
+    * WAKE_UNSTABLE: every cell that holds material and has a pair over threshold (the
+      donor of it: only that cell), looked at only if it is not awake already: after a
       change of gravity, the cells that can move now;
     * WAKE_CHANGED_OR_UNSTABLE: both (a frame whose gravity changed after heights were
       written): that is WAKE_UNSTABLE, and ``snap`` takes the new heights.
@@ -625,7 +627,8 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
     gives to it, and every pair that no height change touched is as this stage left it (a
     pair over threshold with its donor awake). A change that sets nothing moving (a layer
     slid on, an even write) therefore wakes nothing. One pass; returns how many cells it
-    found: given, changed or with a pair over threshold."""
+    found: given, changed or with a pair over threshold (with WAKE_UNSTABLE and
+    WAKE_CHANGED_OR_UNSTABLE, of those it looked at)."""
     def add(j, stamp, row, count):       # put j on list ``row`` stamped ``stamp`` (once)
         if mark[j] != stamp:
             mark[j] = stamp
@@ -675,18 +678,19 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
                         over = True
                     if h[k] > 0.0 and phi_k - phi_i - thr[opp[o]] > tol:
                         over = True
-            elif hi > 0.0:                   # only out of i: the largest excess, one
-                phi_i = phi[i]               # gather a pair and no branch
-                most = -math.inf
+            elif hi > 0.0 and mark[i] != epoch:   # only out of i (an awake i needs no
+                phi_i = phi[i]               # look): the largest excess, one gather a pair
+                most = -math.inf             # and no branch
                 for o in range(K):
                     most = max(most, phi_i - phi[nb[i, o]] - thr[o])
                 over = most > tol
         if over or changed:
             found += 1
-        if over:                         # i and its 16 neighbours
-            count = add(i, epoch, cur, count)
-            for o in range(K):
-                count = add(nb[i, o], epoch, cur, count)
+        if over:                         # i, and for a given or changed cell its 16
+            count = add(i, epoch, cur, count)          # neighbours (one of them may be
+            if mode == WAKE_GIVEN or mode == WAKE_CHANGED:   # the donor of a pair into i)
+                for o in range(K):
+                    count = add(nb[i, o], epoch, cur, count)
     state[1] = count
     return found
 
@@ -939,7 +943,7 @@ class Avalanche:
         return int(self._wake_pass(WAKE_CHANGED, h, st))
 
     def _wake_unstable(self, h, st):
-        """Wake the cells of ``h`` with a pair over threshold (and their neighbours)."""
+        """Wake the cells of ``h`` with a pair over threshold (the donors: no neighbours)."""
         return self._wake_pass(WAKE_UNSTABLE, h, st)
 
     def _wake_pass(self, mode, h, st):
@@ -950,7 +954,7 @@ class Avalanche:
 
     def start(self, h, state=None) -> int:
         """Begin on the heights ``h`` with a fresh state: they become what this stage left,
-        and only the cells with a pair over threshold (and their neighbours) are awake,
+        and only the cells with a pair over threshold (its donor) are awake,
         instead of every cell (a cell without one would only fall asleep in the first
         substep). Returns how many cells are awake."""
         st = self._st(state)

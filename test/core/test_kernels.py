@@ -144,14 +144,15 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
 @SETTINGS
 @given(st.integers(0, 2**31 - 1), st.floats(0.0, 50.0), st.floats(0.0, 1.0))
 def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt, changed_share):
-    """With their 16 neighbours (computed here with numpy):
+    """Computed here with numpy:
 
     * WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes exactly the donors,
-      the cells holding material with a pair over threshold;
+      the cells holding material with a pair over threshold, and keeps the cells already
+      awake (it does not look at them again);
     * WAKE_CHANGED (heights written under the same gravity) wakes exactly the cells whose
       height differs from what the stage left and that are in a pair over threshold either
-      way: so the donor of every such pair wakes, and a change that sets nothing moving
-      wakes nothing;
+      way, with their 16 neighbours: so the donor of every such pair wakes, and a change
+      that sets nothing moving wakes nothing;
 
     both leave the new heights remembered; WAKE_UNSTABLE, which only looks for donors,
     leaves the remembered heights as they were."""
@@ -177,12 +178,13 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
         seeds = np.flatnonzero(seeds)
         return set(seeds.tolist()) | set(nb[seeds].ravel().tolist())
 
-    def woken(mode):
+    def woken(mode, already=()):
         st_ = av.new_state(g)
         st_.snap[...] = snap
         st_.snap_valid = True
         st_.counters[1] = 0                           # nothing awake, a new epoch
         st_.counters[2] += 1
+        av.wake(np.asarray(already, dtype=np.int64), st_)    # these and their neighbours
         _wake_cells(mode, av._no_indices, h, st_.snap, st_.b, np.zeros(n), nb, _OPPOSITE, st_.thr,
                     av.tolerance, st_.mark, st_.lists, st_.counters)
         awake = st_.lists[st_.counters[0], :st_.counters[1]]
@@ -190,7 +192,12 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
         assert np.array_equal(st_.snap, snap if mode == WAKE_UNSTABLE else h)
         return set(awake.tolist())
 
-    assert woken(WAKE_CHANGED_OR_UNSTABLE) == with_neighbours(donors) == woken(WAKE_UNSTABLE)
+    assert woken(WAKE_CHANGED_OR_UNSTABLE) == set(np.flatnonzero(donors).tolist()) \
+        == woken(WAKE_UNSTABLE)
+    already = np.flatnonzero(rng.random(n) < 0.2)
+    for mode in (WAKE_CHANGED_OR_UNSTABLE, WAKE_UNSTABLE):
+        assert woken(mode, already) == (with_neighbours(np.isin(np.arange(n), already))
+                                        | set(np.flatnonzero(donors).tolist()))
     on_changed = woken(WAKE_CHANGED)
     assert on_changed == with_neighbours(changed & touches)
     pairs = np.argwhere(over)
