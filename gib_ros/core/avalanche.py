@@ -188,6 +188,12 @@ _OPPOSITE = np.array([_OFFSETS.index((-dr, -dc)) for dr, dc in _OFFSETS], dtype=
 DENSE_FRACTION_INV = 8
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a``, made read-only (in place), for the arrays that states share."""
+    a.setflags(write=False)
+    return a
+
+
 def _positive(name: str, value) -> float:
     try:
         v = float(value)
@@ -708,7 +714,7 @@ class AvalancheState:
         self.counters = np.array([0, 0, 1], dtype=np.int64)    # list in use, count, epoch
         self.snap = np.zeros(n)
         self.snap_valid = False           # the heights this stage last left, once it ran
-        self.b = np.zeros(n)
+        self.b = _read_only(np.zeros(n))  # the tilted bottom (m), shared, never written
         self.thr = np.zeros(N_OFFSETS)
         self.drop = 0.0                   # the bottom's steepest drop across an offset (m)
         self.tan = None
@@ -718,9 +724,10 @@ class AvalancheState:
         self.clock = np.zeros(2)          # s carried to the next frame, a substep waits (1/0)
 
     def copy(self) -> "AvalancheState":
-        """An independent copy."""
+        """An independent copy (a read-only array, the bottom, is shared: nothing writes it)."""
         new = AvalancheState.__new__(AvalancheState)
-        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
+        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) and v.flags.writeable
+                                 else v)
                              for k, v in self.__dict__.items()})
         return new
 
@@ -796,6 +803,7 @@ class Avalanche:
             self._brim[cells.rim] = float(container.wall_height)
         self._record = np.zeros((1, N_OFFSETS))
         self._no_indices = np.zeros(0, dtype=np.int64)
+        self._level = _read_only(np.zeros(n))     # the bottom of a level container
         self.substeps = 0
         self.elapsed = 0.0
         self.poured = 0.0
@@ -856,13 +864,13 @@ class Avalanche:
 
     def _apply_gravity(self, st, gravity, up, b, tipped, tan_t):
         """Store a unit ``gravity`` in ``st``: the bottom ``b`` (None: level, or no bottom
-        when ``tipped``) and the thresholds for the unit ``up``."""
+        when ``tipped``; a read-only array, which ``st`` shares, or a fresh one of the
+        caller's, which becomes read-only) and the thresholds for the unit ``up``. The
+        kernels read ``st.b`` always read-only (one compiled type), and a tilted frame
+        copies no bottom."""
         st.tipped = tipped
         if not tipped:
-            if b is None:
-                st.b[...] = 0.0
-            else:
-                st.b[...] = b
+            st.b = self._level if b is None else _read_only(b)
             st.drop = _thresholds(up, self.dx, tan_t, _OFFSET_TABLE, st.thr)
         st.gravity = gravity
         st.tan = tan_t
