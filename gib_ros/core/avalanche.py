@@ -828,7 +828,8 @@ class Avalanche:
         g = unit_gravity(gravity)
         tan_t = self.tan_repose if tan_repose is None else _positive("tan_repose", tan_repose)
         b = cell_bottom(g, self.container.cells)
-        self._apply_gravity(st, g, unit_gravity(-g), b, b is None, tan_t)
+        self._apply_gravity(st, g, unit_gravity(-g), None if b is None else _read_only(b),
+                            b is None, tan_t)
         self.wake_all(st)
 
     def set_orientation(self, orientation, h, state):
@@ -864,13 +865,12 @@ class Avalanche:
 
     def _apply_gravity(self, st, gravity, up, b, tipped, tan_t):
         """Store a unit ``gravity`` in ``st``: the bottom ``b`` (None: level, or no bottom
-        when ``tipped``; a read-only array, which ``st`` shares, or a fresh one of the
-        caller's, which becomes read-only) and the thresholds for the unit ``up``. The
-        kernels read ``st.b`` always read-only (one compiled type), and a tilted frame
-        copies no bottom."""
+        when ``tipped``; read-only, and ``st`` shares it) and the thresholds for the unit
+        ``up``. The kernels read ``st.b`` always read-only (one compiled type), and a
+        tilted frame copies no bottom."""
         st.tipped = tipped
         if not tipped:
-            st.b = self._level if b is None else _read_only(b)
+            st.b = self._level if b is None else b
             st.drop = _thresholds(up, self.dx, tan_t, _OFFSET_TABLE, st.thr)
         st.gravity = gravity
         st.tan = tan_t
