@@ -575,13 +575,15 @@ def _frame(h, b, phi, nb, dist, thr, drop, opp, via, blocked, any_blocked, brim,
                     changed[i] |= 2              # brim), so it wakes its neighbours too
                 phi[i] = h[i] + b[i]
                 snap[i] = h[i]
-                if changed[i] & 2:       # it fell: a neighbour whose pair towards it
-                    phi_i = phi[i]       # is now over threshold may give to it
-                    for o in range(K):
-                        j = nb[i, o]
-                        if (j != i and mark[j] != epoch + 1 and h[j] > 0.0
-                                and phi[j] - phi_i - thr[opp[o]] > tol):
-                            n2 = add(j, epoch + 1, 1 - cur, n2)
+        for p in range(count):           # then the wakes, once the cells that stay are
+            i = lst[p]                   # stamped (most neighbours are: one look each)
+            if changed[i] & 2:           # it fell: a neighbour whose pair towards it
+                phi_i = phi[i]           # is now over threshold may give to it
+                for o in range(K):
+                    j = nb[i, o]
+                    if (mark[j] != epoch + 1 and j != i and h[j] > 0.0
+                            and phi[j] - phi_i - thr[opp[o]] > tol):
+                        n2 = add(j, epoch + 1, 1 - cur, n2)
         cur = 1 - cur
         count = n2
         epoch += 1
