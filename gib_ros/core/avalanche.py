@@ -964,9 +964,9 @@ class Avalanche:
 
     def start(self, h, state=None) -> int:
         """Begin on the heights ``h`` with a fresh state: they become what this stage left,
-        and only the cells with a pair over threshold (its donor) are awake,
-        instead of every cell (a cell without one would only fall asleep in the first
-        substep). Returns how many cells are awake."""
+        and only the donors of the pairs over threshold are awake, instead of every cell (a
+        cell without such a pair would only fall asleep in the first substep). Returns how
+        many cells are awake."""
         st = self._st(state)
         h = self._check_h(h)
         st.snap[...] = h

@@ -160,8 +160,9 @@ def grid_size(vertices: np.ndarray, resolution: float) -> tuple:
 
 def cell_volume(h: np.ndarray, cell_area: float) -> float:
     """Eq. 1 on a cell vector: V = sum h * dx^2 (m^3) of the heights ``h`` (m, a contiguous
-    float64 vector) and the cell area ``cell_area`` (m^2). The one place the GIB's volume
-    is summed: every frame reports it, and the volume checks compare it with the start."""
+    float64 vector) and the cell area ``cell_area`` (m^2): the sum behind the state's and
+    the container's volume (every frame reports it, and the volume checks compare it
+    with the start)."""
     return _height_sum(h) * cell_area
 
 

@@ -9,7 +9,7 @@ from gib_ros.core import Simulator, gravity_from_quaternion, quaternion_from_til
 from gib_ros.core import ts_search
 from gib_ros.core.avalanche import (_OPPOSITE, WAKE_CHANGED, WAKE_CHANGED_OR_UNSTABLE,
                                     WAKE_UNSTABLE, Avalanche, SETTLE_TOLERANCE, _wake_cells)
-from gib_ros.core.container import Container, regular_polygon
+from gib_ros.core.container import Container, cell_volume, regular_polygon
 from gib_ros.core.gravity import orient
 
 SETTINGS = settings(max_examples=40, deadline=None,
@@ -18,6 +18,22 @@ SETTINGS = settings(max_examples=40, deadline=None,
 
 def _pan(n=24, radius=0.1):
     return Container.build(regular_polygon(radius, 48), 0.05, 2.0 * radius / n)
+
+
+@SETTINGS
+@given(st.integers(0, 2**31 - 1), st.integers(0, 70000), st.floats(-12.0, 0.0),
+       st.floats(0.0, 1.0))
+def test_the_volume_is_summed_to_about_one_rounding(seed, n, spread, film_share):
+    """cell_volume against the correctly rounded sum (math.fsum), on heights of widely
+    different sizes (a heap with films of 1e-12 of its height): at most 2 ulps off, on
+    any number of cells (a plain running sum fails this on most draws)."""
+    rng = np.random.default_rng(seed)
+    h = rng.uniform(0.0, 0.1, n) * np.where(rng.random(n) < film_share,
+                                            10.0 ** rng.uniform(spread, 0.0, n), 1.0)
+    exact = math.fsum(h.tolist())
+    got = cell_volume(h, 1.0)
+    assert abs(got - exact) <= 2.0 * math.ulp(exact)
+    assert cell_volume(h, 4e-4) == got * 4e-4
 
 
 @SETTINGS
