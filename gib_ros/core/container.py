@@ -39,6 +39,7 @@ KNIGHT_OFFSETS = ((1, 2), (2, 1), (1, -2), (2, -1), (-1, 2), (-2, 1), (-1, -2), 
 #: The offsets the avalanche relaxes across (:mod:`gib_ros.core.avalanche`): axes and
 #: diagonals first (the 8 of ``CellVectors.stencil``), then the knight moves.
 FLOW_OFFSETS = AXIS_OFFSETS + DIAGONAL_OFFSETS + KNIGHT_OFFSETS
+_NEAREST = len(AXIS_OFFSETS + DIAGONAL_OFFSETS)
 
 
 def regular_polygon(radius: float, sides: int = 64, centre=(0.0, 0.0)) -> np.ndarray:
@@ -303,12 +304,13 @@ class CellVectors:
             ok = (r >= 0) & (r < ny) & (c >= 0) & (c < nx)
             nb = np.where(ok, index[np.clip(r, 0, ny - 1), np.clip(c, 0, nx - 1)], -1)
             self.neighbour[(dr, dc)] = np.where(nb >= 0, nb, own)
-        self.stencil = np.stack([self.neighbour[o] for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
         self.flow_stencil = np.stack([self.neighbour[o] for o in FLOW_OFFSETS])
+        self.flow_distance = np.array([math.hypot(*o) for o in FLOW_OFFSETS])
+        # FLOW_OFFSETS starts with the axes and diagonals: the 8-neighbour tables are its rows
+        self.stencil = self.flow_stencil[:_NEAREST]
+        self.distance = self.flow_distance[:_NEAREST]
         #: offset -> bool (n): is that neighbour inside (not a wall)?
         self.inside = {o: nb != own for o, nb in self.neighbour.items()}
-        self.distance = np.array([math.hypot(*o) for o in AXIS_OFFSETS + DIAGONAL_OFFSETS])
-        self.flow_distance = np.array([math.hypot(*o) for o in FLOW_OFFSETS])
         self.x = x[self.cols].astype(float)
         self.y = y[self.rows].astype(float)
         self.centre = (float(centre[0]), float(centre[1]))
