@@ -41,7 +41,16 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     the friction of the bottom (Coulomb: tan(tilt) |d_a| > tan(mu)), so a pile pressed
     against a wall across the fall line does not creep along it. A face steeper than
     ``steepest`` runs down half its excess (at most the column's share). What is below
-    ``negligible`` stops. Stops early once a substep moves nothing. Returns (moved
+    ``negligible`` stops. Stops early once a substep moves nothing.
+
+    The active region: after the first substep a column is looked at again only if it
+    moved when it was last looked at, received since, or the column in front of it (along
+    an axis in use) moved. What a column passes grows only with its own height, the fall
+    of the surface in front, or the column in front coming free, which it does only by
+    moving on; a column in front that gains or is held only holds it back (a smaller drop,
+    the levelling limit, a held axis). So a column not looked at again would do exactly
+    what it did the last time, nothing: the result is bit for bit that of looking at every
+    column (a held layer and an empty bottom cost one look a substep). Returns (moved
     height summed over cells and substeps (m), whether any height changed)."""
     n_axes = 2 if axis1 >= 0 else 1
     if axis0 < 0:
@@ -67,12 +76,23 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
 
     n = h.size
     free = np.ones(n, dtype=np.bool_)    # moved on all of its share this substep (or empty)
+    dirty = np.ones(n, dtype=np.bool_)   # its inputs may have changed since it was last seen
+
+    def wake_uphill(j):                  # the cells that read j as the one in front
+        for a in range(n_axes):
+            u = stencil[axes[a] ^ 1, j]  # AXIS_OFFSETS pairs each axis with its opposite
+            if u != j:
+                dirty[u] = True
+
     moved = 0.0
     changed = False                      # a height changed (a flux may round to nothing)
     for _ in range(n_sub):
         sub = 0.0
         for p in range(n):
             i = order[p]
+            if not dirty[i]:             # nothing it reads changed and it moved nothing
+                continue                 # when last seen: it would do the same again
+            dirty[i] = False
             hi = h[i]                    # its donors come later: what it held at the start
             free[i] = True
             if hi <= 0.0:
@@ -105,12 +125,15 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                     changed = changed or hk != h[k]
                     h[k] = hk
                     out += q
+                    dirty[k] = True          # it holds more: seen again next substep
             share = hi if film else total * hi
             free[i] = out >= share * (1.0 - 1e-12)
             if out > 0.0:
                 h[i] = max(0.0, hi - out)    # rounding only: out never exceeds hi
                 changed = changed or h[i] != hi
                 sub += out
+                dirty[i] = True
+                wake_uphill(i)
         moved += sub
         if sub == 0.0:
             break

@@ -155,7 +155,10 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
     of repose (the avalanche's threshold for the pair) runs down over the pile in front,
     half its excess a substep, held or not;
     fluxes below SETTLE_TOLERANCE dx stop (the levelling and run limits halve towards 0:
-    what is left is no grain). ``up`` must not be tipped over (there is no bottom to slide on).
+    what is left is no grain). After the first substep the kernel looks again only at the
+    columns that can pass more than they did (its active region, exact: see
+    :func:`gib_ros.core.manipulation_kernels.slide_substeps`). ``up`` must not be tipped
+    over (there is no bottom to slide on).
     """
     return _slide(h, b, cells, dx, up, tan_friction, substeps, tan_repose, blocked)[0]
 

@@ -1,6 +1,7 @@
 """§II.B the manipulation TS (gib_ros.core.manipulation_ts): Coulomb sliding speed, downhill
 in every direction, films moving on whole, the run over a pile past the angle of repose, the
-volume it reports, and motion that does not depend on how time is cut into frames."""
+volume it reports, motion that does not depend on how time is cut into frames, and the
+kernel's active region (it looks again only at the columns that can change)."""
 import math
 
 import numpy as np
@@ -267,6 +268,39 @@ def test_the_slide_runs_down_only_what_the_avalanche_holds_over_threshold(
     moved = slide(h, o.b, cells, dx, o.up, 1e9, 1, tan_t)
     assert (moved > 0.0) == bool(np.any(fluxes >= negligible))
     assert (moved > 0.0) == (not np.array_equal(h, before))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), tilt=st.floats(0.5, 80.0), azimuth=st.floats(0.0, 360.0),
+       substeps=st.integers(2, 40), layer=st.floats(0.0, 1.0), tool=st.booleans())
+def test_substeps_in_one_call_look_again_only_at_what_can_change(
+        seed, tilt, azimuth, substeps, layer, tool):
+    """The slide kernel's active region: after a call's first substep it looks again only
+    at a column whose own height, or the height or the held state of the column in front
+    of it, changed since it last saw it, or that moved then (one that did neither would do
+    the same again). A call of one substep looks at every column, so n substeps in one call
+    must give, bit for bit, what n calls of one substep give: the same heights and the
+    same volume moved, on fields with held layers, walls and the tool's blocked cells."""
+    sc = scene(0.005)
+    cells, dx = sc.container.cells, sc.container.resolution
+    rng = np.random.default_rng(seed)
+    a, p = math.radians(tilt), math.radians(azimuth)
+    o = orient(np.array([math.sin(a) * math.cos(p), math.sin(a) * math.sin(p), -math.cos(a)]),
+               cells)
+    h = np.where(rng.random(cells.n) < 0.7, rng.uniform(0.0, 0.02, cells.n), 0.0)
+    h = np.where(rng.random(cells.n) < layer, 0.004, h)       # even patches: held columns
+    blocked = (rng.random(cells.n) < 0.1) if tool else None
+    m = sc.material
+    one_call = h.copy()
+    moved = slide(one_call, o.b, cells, dx, o.up, m.tan_friction, substeps, m.tan_repose,
+                  blocked)
+    each = h.copy()
+    moved_each = 0.0
+    for _ in range(substeps):
+        moved_each += slide(each, o.b, cells, dx, o.up, m.tan_friction, 1, m.tan_repose,
+                            blocked)
+    assert np.array_equal(one_call, each)
+    assert moved == moved_each
 
 
 def _pile_against_a_wall(azimuth_deg, tilt_deg, seconds=10.0):
