@@ -105,12 +105,17 @@ def orient(g, cells) -> Orientation:
     u = vector_floats(up)
     if tipped_over(u[2]):
         return Orientation(g, up, None, 0.0, True, u)
-    sin_a = math.hypot(u[0], u[1])
-    if sin_a < 1e-12:                     # level: phi = h, skip the additions
+    if math.hypot(u[0], u[1]) < 1e-12:   # level: phi = h, skip the additions
         return Orientation(g, up, None, 0.0, False, u)
     b = _cell_plane(u, cells)
     b.setflags(write=False)
-    return Orientation(g, up, b, sin_a / u[2], False, u)
+    return Orientation(g, up, b, bottom_slope(u), False, u)
+
+
+def bottom_slope(u) -> float:
+    """tan(tilt) = |grad b|, the slope of the tilted bottom (m/m), for the unit up ``u``
+    (floats u_x, u_y, u_z, not tipped over): sqrt(u_x^2 + u_y^2) / u_z."""
+    return math.hypot(u[0], u[1]) / u[2]
 
 
 def tilt_from_gravity(g) -> tuple:
@@ -211,9 +216,6 @@ def _plane(ux, uy, uz, xc, yc, out):
 # --- Tilt input (the Wiimote/stdin bridge): robust directions, the tilt limit, a yaw-free
 # orientation; the tilt is what drives the manipulation TS (paper §II.B). Everything here
 # goes through unit_gravity / tilt_angle_deg above. Angles in degrees, vectors unitless.
-
-#: Standard gravity (m/s^2): the project's one value of 1 g (CGPM 1901).
-
 
 def unit_direction(v) -> np.ndarray:
     """Unit vector along a 3-vector with finite components of any size (ValueError otherwise).

@@ -48,7 +48,7 @@ import math
 import numpy as np
 
 from .avalanche import SETTLE_TOLERANCE, pair_thresholds
-from .gravity import STANDARD_GRAVITY, vector_floats
+from .gravity import STANDARD_GRAVITY, bottom_slope, vector_floats
 from .manipulation_kernels import pour_rim, slide_substeps
 
 MAX_SLIDE_SPEED = 0.5   # m/s: rice slides over a pan no faster (an estimate); bounds the substeps
@@ -172,11 +172,12 @@ def _no_block(n: int) -> np.ndarray:
 
 def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
     """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
-    ux, uy, uz = vector_floats(up)
+    u = vector_floats(up)
+    ux, uy = u[0], u[1]
     sin_a = math.hypot(ux, uy)
     if n_sub <= 0 or sin_a < 1e-12:
         return 0.0, False
-    tan_tilt = sin_a / uz                           # the bottom's slope
+    tan_tilt = bottom_slope(u)
     d = (-ux / sin_a, -uy / sin_a)                  # downhill direction on the bottom
     ax, ay = abs(d[0]), abs(d[1])
     share = ax + ay
