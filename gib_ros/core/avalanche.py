@@ -113,8 +113,8 @@ of the cells awake, :data:`DENSE_FRACTION_INV`, a substep visits them in cell or
 the memory cache; that changes sums only at round-off.) Whoever writes heights or changes
 gravity wakes the cells (:meth:`Avalanche.wake`, :meth:`Avalanche.wake_all`,
 :meth:`Avalanche.wake_changed`; :meth:`Avalanche.set_gravity` wakes all). A change of
-height wakes a cell only where it is in a pair over threshold, so that pair's donor is
-awake (:func:`_wake_cells`): a layer the slide carries on, or an even write, wakes nothing
+height wakes the donor of each pair over threshold it is in, and nothing else
+(:func:`_wake_cells`): a layer the slide carries on, or an even write, wakes nothing
 (in the large-pan benchmark the cells awake at a frame's end fell from 35,500 to 26,400 on
 average with this). In a frame, a change of gravity wakes only the cells that hold material
 and have a pair over the new threshold (:meth:`Avalanche.set_orientation`, one compiled
@@ -619,12 +619,11 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
     potential h + b):
 
     * WAKE_GIVEN: the cells ``where`` (indices) and their 16 neighbours;
-    * WAKE_CHANGED: every cell whose height differs from ``snap`` (what this stage last
-      left) and that is in a pair over threshold, either way (excess
+    * WAKE_CHANGED: for every cell whose height differs from ``snap`` (what this stage last
+      left), the donor of each of its pairs over threshold, either way (excess
       phi_i - phi_k - T_o > ``tol`` with material in the donor i; ``b`` the bottom, ``thr``
-      the thresholds, ``opp`` the index of the opposite offset): so the pair's donor,
-      the cell or a neighbour, wakes (the cell and its 16 neighbours); ``snap`` takes the
-      new heights;
+      the thresholds, ``opp`` the index of the opposite offset): the cell itself for a pair
+      out of it, the neighbour for a pair into it; ``snap`` takes the new heights;
     * WAKE_UNSTABLE: every cell that holds material and has a pair over threshold (the
       donor of it: only that cell), looked at only if it is not awake already: after a
       change of gravity, the cells that can move now;
@@ -685,7 +684,7 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
                     if hi > 0.0 and phi_i - phi_k - thr[o] > tol:
                         over = True
                     if h[k] > 0.0 and phi_k - phi_i - thr[opp[o]] > tol:
-                        over = True
+                        count = add(k, epoch, cur, count)    # the donor of a pair into i
             elif hi > 0.0 and mark[i] != epoch:   # only out of i (an awake i needs no
                 phi_i = phi[i]               # look): the largest excess, one gather a pair
                 most = -math.inf             # and no branch
@@ -694,9 +693,9 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
                 over = most > tol
         if over or changed:
             found += 1
-        if over:                         # i, and for a given or changed cell its 16
-            count = add(i, epoch, cur, count)          # neighbours (one of them may be
-            if mode == WAKE_GIVEN or mode == WAKE_CHANGED:   # the donor of a pair into i)
+        if over:                         # i, and for a given cell its 16 neighbours
+            count = add(i, epoch, cur, count)
+            if mode == WAKE_GIVEN:
                 for o in range(K):
                     count = add(nb[i, o], epoch, cur, count)
     state[1] = count
@@ -937,9 +936,9 @@ class Avalanche:
                     self._nb, _OPPOSITE, st.thr, 0.0, st.mark, st.lists, st.counters)
 
     def wake_changed(self, h, state=None) -> int:
-        """Wake the cells whose height differs from what this stage last left and that are in
-        a pair over threshold, with their neighbours (so the pair's donor is awake), and
-        remember the new heights; one pass over all cells. Returns how many differed.
+        """Wake the donor of every pair over threshold that has a cell whose height differs
+        from what this stage last left (the cell or its neighbour), and remember the new
+        heights; one pass over all cells. Returns how many differed.
         Before the first step there is nothing to compare with: it wakes all."""
         return self._wake_changed(self._check_h(h), self._st(state))
 

@@ -165,10 +165,10 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
     * WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes exactly the donors,
       the cells holding material with a pair over threshold, and keeps the cells already
       awake (it does not look at them again);
-    * WAKE_CHANGED (heights written under the same gravity) wakes exactly the cells whose
-      height differs from what the stage left and that are in a pair over threshold either
-      way, with their 16 neighbours: so the donor of every such pair wakes, and a change
-      that sets nothing moving wakes nothing;
+    * WAKE_CHANGED (heights written under the same gravity) wakes exactly the donors of
+      the pairs over threshold that have a cell whose height differs from what the stage
+      left, and keeps the cells already awake: a change that sets nothing moving wakes
+      nothing;
 
     both leave the new heights remembered; WAKE_UNSTABLE, which only looks for donors,
     leaves the remembered heights as they were."""
@@ -185,9 +185,6 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
     over = ((phi[:, None] - phi[nb] - ref.thr[None, :] > av.tolerance)
             & (h[:, None] > 0.0))                  # (donor i, offset o) over threshold
     donors = over.any(axis=1)
-    touches = donors | np.zeros(n, bool)
-    for o in range(nb.shape[1]):                   # i receives over threshold from nb[i, o]
-        np.logical_or.at(touches, nb[over[:, o], o], True)
     changed = h != snap
 
     def with_neighbours(seeds):
@@ -214,11 +211,11 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
     for mode in (WAKE_CHANGED_OR_UNSTABLE, WAKE_UNSTABLE):
         assert woken(mode, already) == (with_neighbours(np.isin(np.arange(n), already))
                                         | set(np.flatnonzero(donors).tolist()))
-    on_changed = woken(WAKE_CHANGED)
-    assert on_changed == with_neighbours(changed & touches)
     pairs = np.argwhere(over)
     must = {int(i) for i, o in pairs if changed[i] or changed[nb[i, o]]}
-    assert must <= on_changed
+    assert woken(WAKE_CHANGED) == must
+    assert woken(WAKE_CHANGED, already) == (with_neighbours(np.isin(np.arange(n), already))
+                                            | must)
 
 
 @SETTINGS
