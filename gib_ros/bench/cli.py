@@ -7,7 +7,8 @@
     gib_bench --no-table      skips Table I, the idle cost and the scaling (the tool row
                               still runs)
     gib_bench --chart         adds the speed-against-accuracy chart and the stability map
-                              (PNGs in docs/)
+                              (PNGs in docs/), and with the large pan its frames
+                              (large_pan_frames.png)
     gib_bench --quick         fewer frames (a smoke run; the figures are noisier; charts to a
                               temp dir)
     A full run (no --quick) also gives settle, large and start; in a --quick run each
@@ -307,15 +308,19 @@ def node_by_size(samples: int = 400, sizes=None, log=None) -> list:
     return rows
 
 
-def charts(quick: bool, log=None) -> dict:
-    """The speed-against-accuracy chart and the stability map (issue 4), rows for the JSON.
-
-    Written to docs/ (the README's pictures); a quick run writes to a temporary folder
-    instead, so that a smoke run never replaces them."""
+def chart_folder(quick: bool) -> str:
+    """Where ``--chart`` writes its PNGs: docs/ (the README's pictures), or for a quick run
+    a new temporary folder, so that a smoke run never replaces them."""
     import tempfile
+    return tempfile.mkdtemp(prefix="gib_bench_") if quick else "docs"
+
+
+def charts(quick: bool, log=None) -> dict:
+    """The speed-against-accuracy chart and the stability map (issue 4), rows for the JSON,
+    written to :func:`chart_folder`."""
     from gib_ros.bench.accuracy import run_accuracy, write_chart
     from gib_ros.bench.stability import run_stability, write_stability_map
-    out = tempfile.mkdtemp(prefix="gib_bench_") if quick else "docs"
+    out = chart_folder(quick)
     accuracy = run_accuracy(quick=quick, log=log)
     write_chart(accuracy, f"{out}/speed_vs_accuracy.png")
     stability = run_stability(quick=quick, log=log)
@@ -334,8 +339,14 @@ def large_grid_figures(args, out: dict, log) -> None:
         from gib_ros.bench.settle_speed import GRIDS, QUICK_GRIDS, settle_rows
         out["settle"] = settle_rows(QUICK_GRIDS if args.quick else GRIDS, log=log)
     if args.large or full:
-        from gib_ros.bench.large_pan import large_pan
-        out["large"] = large_pan(quick=args.quick, log=log)
+        from gib_ros.bench.large_pan import chart_title, large_pan, write_frame_chart
+        trace = [] if args.chart else None
+        out["large"] = large_pan(quick=args.quick, log=log, trace=trace)
+        if args.chart:                     # the run's frames: large_pan_frames.png
+            path = write_frame_chart(trace, f"{chart_folder(args.quick)}/large_pan_frames.png",
+                                     chart_title(out["large"]))
+            if log:
+                log(f"wrote {path}")
     if args.start or full:
         from gib_ros.bench.startup import start_times
         out["start"] = start_times(log=log)

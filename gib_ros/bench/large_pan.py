@@ -1,7 +1,9 @@
 """Frame rate on a large grid while a whole pile collapses and slides (issue 9).
 
 Run: ``gib_bench --large [--quick] [--json]`` (the ``large`` object), or
-``python -m gib_ros.bench.large_pan [--quick]``.
+``python -m gib_ros.bench.large_pan [--quick] [--chart PNG]``; ``--chart`` also draws every
+frame of the run (its wall time, whether a TS collapse owned cells, the avalanche's awake
+cells and substeps): ``docs/large_pan_frames.png``, the README's picture.
 
 The scene: a 0.3 m square pan gridded 256 x 256 (65,536 cells, all inside) with 5 cm walls,
 fried rice, the default model (TS collapse, §III, with the avalanche stage), a 2e-3 m^3 heap
@@ -15,9 +17,11 @@ are compiled or loaded (:func:`gib_ros.core.warm_up`).
 Figures: ``frames_per_s`` (frames / their wall time); ``active_fraction``: the mean, over the
 frames, of the fraction of the pan's cells the avalanche stage's active region holds awake at
 the end of a frame (``state.avalanche.n_awake / cells``: what the next frame starts to visit;
-a change of gravity wakes every cell for that frame's first substep, which this does not
-count); ``moving_fraction``: the share of frames in which something moved
-(``StepResult.moved``); ``spilled_fraction``: the share of the heap poured out by the end.
+what a frame's change of gravity or the slide wakes before its first substep is not
+counted); ``moving_fraction``: the share of frames in which something moved
+(``StepResult.moved``); ``spilled_fraction``: the share of the heap poured out by the end;
+``p99_frame_ms`` and ``max_frame_ms``: the 99th percentile and the largest of the frames'
+wall times.
 """
 from __future__ import annotations
 
@@ -40,10 +44,13 @@ QUICK_S = 0.5                  # s simulated in all with --quick
 DT = 1.0 / 60.0
 
 
-def large_pan(quick: bool = False, cells: int | None = None, log=None) -> dict:
-    """{"cells", "model", "frames", "seconds", "frames_per_s", "active_fraction",
-    "moving_fraction", "spilled_fraction", "tilt_deg"} of the run in the module docstring
-    (``cells`` across, default CELLS)."""
+def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=None) -> dict:
+    """{"cells", "model", "frames", "seconds", "frames_per_s", "p99_frame_ms", "max_frame_ms",
+    "active_fraction", "moving_fraction", "spilled_fraction", "tilt_deg"} of the run in the
+    module docstring (``cells`` across, default CELLS). ``trace``: a list that gets one
+    dict a frame, {"t_s" (simulated time at its end), "ms" (its wall time), "awake" (cells
+    the avalanche holds awake at its end), "substeps" (the avalanche's), "collapse" (a TS
+    collapse owned cells during it)}, for :func:`write_frame_chart`."""
     cells = CELLS if cells is None else cells
     warm_up()
     sim = Simulator({**scenes.square_pan(SIDE, cells, wall_height=WALL_HEIGHT), "initial": HEAP})
@@ -53,27 +60,78 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None) -> dict:
     frames = int(round((QUICK_S if quick else RAMP_S + HOLD_S) / DT))
     gravities = [gravity_from_quaternion(*quaternion_from_tilt(
         0.0, tilt * min(1.0, (k + 1) / n_ramp))) for k in range(frames)]
-    awake, moving = [], 0
-    seconds = 0.0
-    for g in gravities:
+    awake, moving, frame_s = [], 0, []
+    for k, g in enumerate(gravities):
         t0 = time.perf_counter()
         res = sim.step(gravity=g, dt=DT)
-        seconds += time.perf_counter() - t0
+        frame_s.append(time.perf_counter() - t0)
         moving += bool(res.moved)
         av = sim.state.avalanche
         awake.append(0 if av is None else av.n_awake)
+        if trace is not None:
+            trace.append({"t_s": (k + 1) * DT, "ms": 1e3 * frame_s[-1], "awake": awake[-1],
+                          "substeps": sim.scene.avalanche.substeps,
+                          "collapse": bool(res.collapsed_volume > 0.0
+                                           or sim.state.collapse.busy)})
+    seconds = float(np.sum(frame_s))
     out = {"cells": n_cells, "model": "default", "frames": frames, "seconds": seconds,
            "frames_per_s": frames / seconds,
+           "p99_frame_ms": 1e3 * float(np.percentile(frame_s, 99)),
+           "max_frame_ms": 1e3 * float(np.max(frame_s)),
            "active_fraction": float(np.mean(awake)) / n_cells,
            "moving_fraction": moving / frames,
            "spilled_fraction": sim.spilled / sim.initial_volume, "tilt_deg": tilt}
     if log:
         log(f"large pan {n_cells} cells, heap sliding at {tilt:.0f} deg: "
-            f"{out['frames_per_s']:.1f} frames/s over {frames} frames, "
+            f"{out['frames_per_s']:.1f} frames/s over {frames} frames (p99 "
+            f"{out['p99_frame_ms']:.1f} ms, slowest {out['max_frame_ms']:.1f} ms), "
             f"{100 * out['active_fraction']:.0f}% of cells awake on average, "
             f"something moved in {100 * out['moving_fraction']:.0f}% of frames, "
             f"{100 * out['spilled_fraction']:.0f}% spilled")
     return out
+
+
+def chart_title(out: dict) -> str:
+    """The title of :func:`write_frame_chart` for a :func:`large_pan` result."""
+    return (f"{out['cells']} cells, a {HEAP['volume']:g} m^3 heap tilted to "
+            f"{out['tilt_deg']:.0f} deg: {out['frames_per_s']:.0f} frames/s, p99 "
+            f"{out['p99_frame_ms']:.0f} ms, {100 * out['spilled_fraction']:.1f} % spilled")
+
+
+def write_frame_chart(trace, path: str, title: str = "") -> str:
+    """Every frame of a :func:`large_pan` ``trace``: its wall time (ms, log scale; the frames
+    in which a TS collapse owned cells shaded; lines at 1/60 s and at 2 ms, 500 frames/s),
+    and below the avalanche's awake cells and substeps. Writes a PNG; returns ``path``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .accuracy import save_figure
+
+    t = np.array([r["t_s"] for r in trace])
+    fig, (top, low) = plt.subplots(2, 1, figsize=(9.0, 5.6), sharex=True,
+                                   gridspec_kw={"height_ratios": [3, 2]})
+    collapse = np.array([r["collapse"] for r in trace])
+    for ax in (top, low):
+        ax.fill_between(t, 0, 1, where=collapse, step="mid", color="tab:orange", alpha=0.18,
+                        lw=0, transform=ax.get_xaxis_transform(),
+                        label="a TS collapse (§III) owns cells" if ax is top else None)
+    top.step(t, [r["ms"] for r in trace], where="mid", color="k", lw=0.9, label="frame")
+    top.axhline(1e3 * DT, color="tab:red", ls="--", lw=0.8, label="1/60 s")
+    top.axhline(2.0, color="tab:blue", ls=":", lw=0.8, label="2 ms (500 frames/s)")
+    top.set_yscale("log")
+    top.set_ylabel("wall time (ms, log)")
+    top.legend(fontsize=7, loc="upper right")
+    top.grid(True, which="both", alpha=0.3)
+    top.set_title(title, fontsize=9)
+    low.step(t, [r["awake"] / 1e3 for r in trace], where="mid", color="tab:green", lw=0.9)
+    low.set_ylabel("awake cells (thousands)", color="tab:green")
+    low.set_xlabel("simulated time (s)")
+    low.grid(True, alpha=0.3)
+    sub = low.twinx()
+    sub.step(t, [r["substeps"] for r in trace], where="mid", color="tab:purple", lw=0.7)
+    sub.set_ylabel("avalanche substeps", color="tab:purple")
+    return save_figure(fig, path)
 
 
 def main(argv=None) -> int:
@@ -81,8 +139,14 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_S} s instead of "
                                                              f"{RAMP_S + HOLD_S} s")
+    parser.add_argument("--chart", default=None, metavar="PNG",
+                        help="draw every frame of the run into this PNG "
+                             "(docs/large_pan_frames.png is the README's)")
     args = parser.parse_args(argv)
-    large_pan(args.quick, log=print)
+    trace = [] if args.chart else None
+    out = large_pan(args.quick, log=print, trace=trace)
+    if args.chart:
+        print(f"wrote {write_frame_chart(trace, args.chart, chart_title(out))}")
     return 0
 
 

@@ -58,6 +58,30 @@ def test_large_pan_figures(monkeypatch, capsys):
     assert r["frames"] > 0 and r["frames_per_s"] > 0.0
     assert 0.0 < r["active_fraction"] <= 1.0 and 0.0 < r["moving_fraction"] <= 1.0
     assert 0.0 <= r["spilled_fraction"] <= 1.0
+    assert 0.0 < r["p99_frame_ms"] <= r["max_frame_ms"] <= 1e3 * r["seconds"]
+
+
+def test_large_pan_draws_every_frame(monkeypatch, tmp_path, capsys):
+    from gib_ros.bench import large_pan
+    monkeypatch.setattr(large_pan, "CELLS", 48)
+    trace = []
+    out = large_pan.large_pan(quick=True, trace=trace)
+    assert len(trace) == out["frames"]
+    assert [r["t_s"] for r in trace] == sorted(r["t_s"] for r in trace)
+    assert sum(r["ms"] for r in trace) == pytest.approx(1e3 * out["seconds"])
+    assert any(r["collapse"] for r in trace) and any(r["substeps"] > 0 for r in trace)
+    png = tmp_path / "frames.png"
+    assert large_pan.main(["--quick", "--chart", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # gib_bench --chart draws the frames of its own large-pan run (quick: not into docs/)
+    monkeypatch.setattr(cli, "charts", lambda quick, log=None: {})
+    capsys.readouterr()
+    assert cli.main(["--json", "--quick", "--no-table", "--large", "--chart"]) == 0
+    wrote = [line.split()[-1] for line in capsys.readouterr().err.splitlines()
+             if line.startswith("wrote ") and line.endswith("large_pan_frames.png")]
+    assert len(wrote) == 1 and not wrote[0].startswith("docs")
+    with open(wrote[0], "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
 
 
 def test_start_times_in_fresh_processes(capsys):
