@@ -1,9 +1,12 @@
 """Frame rate on a large grid while a whole pile collapses and slides (issue 9).
 
 Run: ``gib_bench --large [--quick] [--json]`` (the ``large`` object), or
-``python -m gib_ros.bench.large_pan [--quick] [--chart PNG]``; ``--chart`` also draws every
-frame of the run (its wall time, whether a TS collapse owned cells, the avalanche's awake
-cells and substeps): ``docs/large_pan_frames.png``, the README's picture.
+``python -m gib_ros.bench.large_pan [--quick] [--cells N] [--hold S] [--chart PNG]``;
+``--chart`` also draws every frame of the run (its wall time, whether a TS collapse owned
+cells, the avalanche's awake cells and substeps): ``docs/large_pan_frames.png``, the
+README's picture. ``--cells`` and ``--hold`` change the grid and how long the tilt is held
+(long enough, until the GIB comes to rest: ``rest_s``; the README's Known limits give how
+that time grows with the grid today).
 
 The scene: a 0.3 m square pan gridded 256 x 256 (65,536 cells, all inside) with 5 cm walls,
 fried rice, the default model (TS collapse, §III, with the avalanche stage), a 2e-3 m^3 heap
@@ -21,7 +24,8 @@ what a frame's change of gravity or the slide wakes before its first substep is 
 counted); ``moving_fraction``: the share of frames in which something moved
 (``StepResult.moved``); ``spilled_fraction``: the share of the heap poured out by the end;
 ``p99_frame_ms`` and ``max_frame_ms``: the 99th percentile and the largest of the frames'
-wall times.
+wall times; ``rest_s``: when the GIB came to rest under the held tilt (s simulated; None:
+not within the run).
 """
 from __future__ import annotations
 
@@ -44,10 +48,14 @@ QUICK_S = 0.5                  # s simulated in all with --quick
 DT = 1.0 / 60.0
 
 
-def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=None) -> dict:
+def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=None,
+              hold_s: float | None = None) -> dict:
     """{"cells", "model", "frames", "seconds", "frames_per_s", "p99_frame_ms", "max_frame_ms",
-    "active_fraction", "moving_fraction", "spilled_fraction", "tilt_deg"} of the run in the
-    module docstring (``cells`` across, default CELLS). ``trace``: a list that gets one
+    "active_fraction", "moving_fraction", "spilled_fraction", "tilt_deg", "rest_s"} of the
+    run in the module docstring (``cells`` across, default CELLS; the tilt held ``hold_s``
+    s, default HOLD_S). ``rest_s``: the simulated time (s) at the end of the frame after
+    which the GIB is at rest under the held tilt (the state settled), None if it is still
+    moving when the run ends. ``trace``: a list that gets one
     dict a frame, {"t_s" (simulated time at its end), "ms" (its wall time), "awake" (cells
     the avalanche holds awake at its end), "substeps" (the avalanche's), "collapse" (a TS
     collapse owned cells during it)}, for :func:`write_frame_chart`."""
@@ -57,15 +65,18 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
     n_cells = sim.container.n_cells
     tilt = sim.material.friction_angle_deg + TILT_PAST_FRICTION_DEG
     n_ramp = int(round(RAMP_S / DT))
-    frames = int(round((QUICK_S if quick else RAMP_S + HOLD_S) / DT))
+    frames = int(round((QUICK_S if quick else RAMP_S + (HOLD_S if hold_s is None else hold_s))
+                       / DT))
     gravities = [gravity_from_quaternion(*quaternion_from_tilt(
         0.0, tilt * min(1.0, (k + 1) / n_ramp))) for k in range(frames)]
-    awake, moving, frame_s = [], 0, []
+    awake, moving, frame_s, rest_s = [], 0, [], None
     for k, g in enumerate(gravities):
         t0 = time.perf_counter()
         res = sim.step(gravity=g, dt=DT)
         frame_s.append(time.perf_counter() - t0)
         moving += bool(res.moved)
+        if rest_s is None and sim.state.settled:
+            rest_s = (k + 1) * DT
         av = sim.state.avalanche
         awake.append(0 if av is None else av.n_awake)
         if trace is not None:
@@ -80,14 +91,17 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
            "max_frame_ms": 1e3 * float(np.max(frame_s)),
            "active_fraction": float(np.mean(awake)) / n_cells,
            "moving_fraction": moving / frames,
-           "spilled_fraction": sim.spilled / sim.initial_volume, "tilt_deg": tilt}
+           "spilled_fraction": sim.spilled / sim.initial_volume, "tilt_deg": tilt,
+           "rest_s": rest_s}
     if log:
         log(f"large pan {n_cells} cells, heap sliding at {tilt:.0f} deg: "
             f"{out['frames_per_s']:.1f} frames/s over {frames} frames (p99 "
             f"{out['p99_frame_ms']:.1f} ms, slowest {out['max_frame_ms']:.1f} ms), "
             f"{100 * out['active_fraction']:.0f}% of cells awake on average, "
             f"something moved in {100 * out['moving_fraction']:.0f}% of frames, "
-            f"{100 * out['spilled_fraction']:.0f}% spilled")
+            f"{100 * out['spilled_fraction']:.0f}% spilled, "
+            + (f"at rest after {rest_s:.2f} s" if rest_s is not None
+               else f"still moving after {frames * DT:.1f} s"))
     return out
 
 
@@ -139,12 +153,18 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_S} s instead of "
                                                              f"{RAMP_S + HOLD_S} s")
+    parser.add_argument("--cells", type=int, default=CELLS,
+                        help=f"cells across the pan (default {CELLS})")
+    parser.add_argument("--hold", type=float, default=HOLD_S, metavar="S",
+                        help=f"seconds the tilt is held after the ramp (default {HOLD_S})")
     parser.add_argument("--chart", default=None, metavar="PNG",
                         help="draw every frame of the run into this PNG "
                              "(docs/large_pan_frames.png is the README's)")
     args = parser.parse_args(argv)
     trace = [] if args.chart else None
-    out = large_pan(args.quick, log=print, trace=trace)
+    if args.cells < 2 or not args.hold >= 0.0:
+        parser.error("--cells must be at least 2 and --hold a number of seconds >= 0")
+    out = large_pan(args.quick, cells=args.cells, log=print, trace=trace, hold_s=args.hold)
     if args.chart:
         print(f"wrote {write_frame_chart(trace, args.chart, chart_title(out))}")
     return 0

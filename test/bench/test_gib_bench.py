@@ -59,6 +59,17 @@ def test_large_pan_figures(monkeypatch, capsys):
     assert 0.0 < r["active_fraction"] <= 1.0 and 0.0 < r["moving_fraction"] <= 1.0
     assert 0.0 <= r["spilled_fraction"] <= 1.0
     assert 0.0 < r["p99_frame_ms"] <= r["max_frame_ms"] <= 1e3 * r["seconds"]
+    assert r["rest_s"] is None                           # 0.5 s: the heap still slides
+
+
+def test_large_pan_held_until_the_gib_rests():
+    from gib_ros.bench import large_pan
+    out = large_pan.large_pan(cells=24, hold_s=20.0)
+    duration = large_pan.RAMP_S + 20.0
+    assert out["rest_s"] is not None and large_pan.RAMP_S < out["rest_s"] <= duration + 1e-9
+    assert out["frames"] == round(duration / large_pan.DT)
+    with pytest.raises(SystemExit):
+        large_pan.main(["--cells", "1"])
 
 
 def test_large_pan_draws_every_frame(monkeypatch, tmp_path, capsys):
