@@ -804,7 +804,7 @@ class Avalanche:
             self._brim[cells.rim] = float(container.wall_height)
         self._record = np.zeros((1, N_OFFSETS))
         self._no_indices = np.zeros(0, dtype=np.int64)
-        self._level = _read_only(np.zeros(n))     # the bottom of a level container
+        self._level = cells.level_bottom          # the bottom of a level container
         self.substeps = 0
         self.elapsed = 0.0
         self.poured = 0.0

@@ -288,7 +288,9 @@ class CellVectors:
     the same for FLOW_OFFSETS, the knight moves added (the avalanche's); ``rim``
     (indices): cells next to a wall; ``xc``, ``yc`` (n, m): the centres relative to
     ``centre`` (the container's centre, m), what the tilted bottom is computed from
-    (:func:`gib_ros.core.gravity.cell_bottom`).
+    (:func:`gib_ros.core.gravity.cell_bottom`); ``level_bottom`` (n, m): zeros, the bottom
+    of the level container, which a stage reads where the frame has none (one read-only
+    array, like a tilted bottom, so that each kernel has one compiled signature).
     """
 
     def __init__(self, mask, rim, x, y, centre):
@@ -316,10 +318,11 @@ class CellVectors:
         self.centre = (float(centre[0]), float(centre[1]))
         self.xc = self.x - self.centre[0]
         self.yc = self.y - self.centre[1]
+        self.level_bottom = np.zeros(self.n)
         self.rim = np.nonzero(rim[self.rows, self.cols])[0]
         self.index = index
         for arr in (self.rows, self.cols, self.stencil, self.flow_stencil, self.x, self.y,
-                    self.xc, self.yc, self.rim, self.index,
+                    self.xc, self.yc, self.level_bottom, self.rim, self.index,
                     *self.neighbour.values(), *self.inside.values()):
             arr.setflags(write=False)
 

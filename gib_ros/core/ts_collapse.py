@@ -239,8 +239,7 @@ class TSCollapse:
         self._rim_mask[cells.rim] = True
         self._no_cells = np.zeros(cells.n, dtype=bool)
         self._no_keep = np.zeros(cells.n)     # cone_surface's keep when there is none
-        self._level = np.zeros(cells.n)       # b of a level pan; read-only like a tilted
-        self._level.setflags(write=False)     # one (one compiled signature, not two)
+        self._level = cells.level_bottom      # b of a level pan (read-only, shared)
         self._x0, self._y0 = container.origin
         self._rim_top = container.wall_height * (1.0 - 1e-9)
         # the arguments of ts_search.find_and_judge that are fixed with the container
