@@ -139,19 +139,18 @@ def _components(name: str, value, n: int, what: str) -> tuple:
     """``n`` finite floats from a flat sequence or a numeric array of n elements."""
     if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
         out = tuple(value.tolist())                    # the common case, once a frame
-        for c in out:
-            if not math.isfinite(c):
-                raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
-        return out
-    if isinstance(value, np.ndarray):
-        if value.size != n or value.dtype.kind not in "fiu":
-            raise ValueError(f"{name} must be {what}, got an array {value.dtype} {value.shape}")
-        value = value.reshape(-1).tolist()
-    elif not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
-    out = tuple(_as_float(c) for c in value)
-    if any(c is None or not math.isfinite(c) for c in out):
-        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
+    else:
+        if isinstance(value, np.ndarray):
+            if value.size != n or value.dtype.kind not in "fiu":
+                raise ValueError(f"{name} must be {what}, got an array {value.dtype} "
+                                 f"{value.shape}")
+            value = value.reshape(-1).tolist()
+        elif not isinstance(value, (list, tuple)) or len(value) != n:
+            raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
+        out = tuple(_as_float(c) for c in value)
+    for c in out:                                      # a loop: no generator a frame
+        if c is None or not math.isfinite(c):
+            raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
     return out
 
 
