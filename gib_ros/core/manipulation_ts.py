@@ -109,7 +109,7 @@ def slide_stage(scene, state, dt: float, blocked=None) -> float:
         return 0.0                                # under way: the next cell in a later frame
     state.slide_progress -= n_sub
     slid, changed = _slide(state.h, o.b, c.cells, c.resolution, o.up, m.tan_friction, n_sub,
-                           m.tan_repose, blocked)
+                           m.tan_repose, blocked, tan_tilt=o.b_slope)
     slid = slid * c.cell_area if changed else 0.0   # fluxes below the heights' resolution
     if slid == 0.0:                              # jammed against the wall: at rest
         state.slide_speed = 0.0
@@ -170,14 +170,17 @@ def _no_block(n: int) -> np.ndarray:
     return np.zeros(n, dtype=np.bool_)
 
 
-def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None):
-    """(moved height summed over cells (m), whether a height changed) of :func:`slide`."""
+def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None, tan_tilt=None):
+    """(moved height summed over cells (m), whether a height changed) of :func:`slide`;
+    ``tan_tilt``: the bottom's slope when the caller has it (a frame's
+    :attr:`gib_ros.core.gravity.Orientation.b_slope`), else computed from ``up``."""
     u = vector_floats(up)
     ux, uy = u[0], u[1]
     sin_a = math.hypot(ux, uy)
     if n_sub <= 0 or sin_a < 1e-12:
         return 0.0, False
-    tan_tilt = bottom_slope(u)
+    if tan_tilt is None:
+        tan_tilt = bottom_slope(u)
     d = (-ux / sin_a, -uy / sin_a)                  # downhill direction on the bottom
     ax, ay = abs(d[0]), abs(d[1])
     share = ax + ay
