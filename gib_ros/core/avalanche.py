@@ -799,9 +799,8 @@ class Avalanche:
         self._keep = np.zeros(n, dtype=np.uint8)
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
-        self._brim = np.full(n, math.inf)       # the height a cell pours out above (m)
-        if pours_at_rim:
-            self._brim[cells.rim] = float(container.wall_height)
+        # the height a cell pours out above (m)
+        self._brim = container.brim if pours_at_rim else _read_only(np.full(n, math.inf))
         self._record = np.zeros((1, N_OFFSETS))
         self._no_indices = np.zeros(0, dtype=np.int64)
         self._level = cells.level_bottom          # the bottom of a level container

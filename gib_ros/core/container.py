@@ -247,6 +247,16 @@ class Container:
         """Area of one cell, dx^2 (m^2); cached, a container is frozen."""
         return self.resolution * self.resolution
 
+    @functools.cached_property
+    def brim(self) -> np.ndarray:
+        """The height (m) above which each inside cell pours over the wall: ``wall_height``
+        at the rim, inf elsewhere (a read-only cell vector; cached, a container is frozen).
+        The slide and the avalanche pour at it in every substep."""
+        brim = np.full(self.cells.n, math.inf)
+        brim[self.cells.rim] = self.wall_height
+        brim.setflags(write=False)
+        return brim
+
     @property
     def n_cells(self) -> int:
         """Grid vertices inside the container (the paper's Table I "vertices")."""

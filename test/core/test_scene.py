@@ -554,3 +554,17 @@ def test_a_bad_gravity_says_what_a_gravity_is():
     for bad in ("x", (0.0, 1.0), (0.0, float("nan"), -1.0)):
         with pytest.raises(ValueError, match=r"^gravity must be 3 finite numbers \(x, y, z\)"):
             sim.step(gravity=bad)
+
+
+def test_the_brim_is_the_wall_height_at_the_rim_and_inf_inside():
+    """Container.brim, the one height above which a cell pours over the wall, which the
+    slide and the avalanche both read: wall_height on the rim cells, inf on the others,
+    read-only."""
+    c = Container.build(regular_polygon(0.12, 6), wall_height=0.03, resolution=0.01)
+    brim, cells = c.brim, c.cells
+    assert brim.shape == (cells.n,) and not brim.flags.writeable
+    rim = np.zeros(cells.n, dtype=bool)
+    rim[cells.rim] = True
+    assert rim.any() and not rim.all()
+    assert np.all(brim[rim] == 0.03) and np.all(np.isinf(brim[~rim]))
+    assert c.brim is brim                                   # cached: a container is frozen
