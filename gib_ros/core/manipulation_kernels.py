@@ -14,7 +14,7 @@ from .compiled import njit
 @njit
 def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, courant0, courant1,
                    threshold0, threshold1, weight0, weight1, steepest0, steepest1, alone0,
-                   alone1, n_sub, film_height, negligible):
+                   alone1, n_sub, film_height, negligible, brim, hold):
     """Run ``n_sub`` substeps of the slide on ``h`` in place. Per axis a (0 and 1; an axis of
     index -1 is not used): ``stencil[axis_a]`` the downhill neighbour of each cell (itself
     at a wall; the rows of :attr:`gib_ros.core.container.CellVectors.stencil`), where with
@@ -23,7 +23,10 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     (friction drop, m), ``weight_a`` (the axis' share of a film), ``steepest_a`` (the
     largest stable drop to that neighbour, m: the avalanche's repose threshold),
     ``alone_a`` (whether the bottom's own slope along a, without the other axis' share,
-    is past friction).
+    is past friction); ``brim`` the height (m) above which a cell pours over the wall
+    (:attr:`gib_ros.core.container.Container.brim`, inf where it cannot); ``hold`` the
+    thickness, as a fraction of a column's, from which a held column in front holds it
+    back (:data:`gib_ros.core.manipulation_ts.HOLD_RATIO`).
 
     A substep visits the cells in ``order``, in which every cell comes after its downhill
     neighbours (:meth:`gib_ros.core.container.CellVectors.downhill_first`), so a column
@@ -31,27 +34,34 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     the substep began (what flows in moves on in the next one). Where the surface
     phi = h + b falls to the neighbour by more than the friction drop, the column passes
     ``courant`` of itself (a film under ``film_height`` its ``weight`` share whole) if the
-    column in front moved on all of its own share or was empty; onto one held in front (by
-    a wall, the tool, or what they hold) no more than levels the two, so a layer packs
-    against what holds it to an even thickness and no column grows thicker than what feeds
-    it (nothing climbs: the bottom falls towards the held one). A column held along one
-    axis (a wall, the tool or a held column in front) slides on along the other only where
-    the bottom alone falls past friction along it (``alone``): the wall takes the push
-    along the held axis, and what is left of gravity along the other no longer overcomes
-    the friction of the bottom (Coulomb: tan(tilt) |d_a| > tan(mu)), so a pile pressed
-    against a wall across the fall line does not creep along it. A face steeper than
-    ``steepest`` runs down half its excess (at most the column's share). What is below
-    ``negligible`` stops. Stops early once a substep moves nothing.
+    column in front moved on all of its own share along that axis or was empty, or is
+    held (by a wall, the tool, or what they hold) but thinner than ``hold`` of it: a thick
+    column runs on over a thin held one (``hold`` + the shares <= 1, so the held one ends
+    no thicker than the column was, and nothing climbs). A held one at least that thick
+    holds it back, and it stops as it arrives: a layer jams as one body against what
+    holds it instead of levelling on with it substep after substep (that spread a
+    thickness difference like a diffusion of coefficient about v dx, so a held layer took
+    a time that grew with the grid to pack). A column held along one axis (a wall, the
+    tool or a held column in front) slides on along the other only where the bottom alone
+    falls past friction along it (``alone``): the wall takes the push along the held axis,
+    and what is left of gravity along the other no longer overcomes the friction of the
+    bottom (Coulomb: tan(tilt) |d_a| > tan(mu)), so a pile pressed against a wall across
+    the fall line does not creep along it. A face steeper than ``steepest`` runs down half
+    its excess (at most the column's share). What is below ``negligible`` stops. A rim
+    cell full to the wall is a sink: what a column passes to it above the wall pours out
+    at once (a column another stage left above the wall pours when it is looked at), so a
+    full rim drains in every substep. Stops early once a substep moves nothing.
 
     The active region: after the first substep a column is looked at again only if it
     moved when it was last looked at, received since, or the column in front of it (along
     an axis in use) moved. What a column passes grows only with its own height, the fall
     of the surface in front, or the column in front coming free, which it does only by
     moving on; a column in front that gains or is held only holds it back (a smaller drop,
-    the levelling limit, a held axis). So a column not looked at again would do exactly
+    a thicker held one, a held axis). So a column not looked at again would do exactly
     what it did the last time, nothing: the result is bit for bit that of looking at every
     column (a held layer and an empty bottom cost one look a substep). Returns (moved
-    height summed over cells and substeps (m), whether any height changed)."""
+    height summed over cells and substeps (m), whether any height changed, height poured
+    over the wall (m, summed))."""
     n_axes = 2 if axis1 >= 0 else 1
     if axis0 < 0:
         axis0, courant0, threshold0, weight0, steepest0, alone0 = (
@@ -63,10 +73,6 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     weight = (weight0, weight1)
     steepest = (steepest0, steepest1)
     alone = (alone0, alone1)
-    total = courant0 + (courant1 if n_axes == 2 else 0.0)
-    # an axis' share of a column's outflow onto a held one (a division per cell took a
-    # fifth of a substep)
-    held = (courant0 / total, courant1 / total)
 
     def neighbour(a, i):                 # the downhill neighbour along axis a (i: a wall)
         k = stencil[axes[a], i]
@@ -75,7 +81,8 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
         return k
 
     n = h.size
-    free = np.ones(n, dtype=np.bool_)    # moved on all of its share this substep (or empty)
+    # free[a, i]: it moved on all of its share along axis a this substep (or was empty)
+    free = np.ones((2, n), dtype=np.bool_)
     dirty = np.ones(n, dtype=np.bool_)   # its inputs may have changed since it was last seen
 
     def wake_uphill(j):                  # the cells that read j as the one in front
@@ -85,6 +92,7 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                 dirty[u] = True
 
     moved = 0.0
+    poured = 0.0
     changed = False                      # a height changed (a flux may round to nothing)
     for _ in range(n_sub):
         sub = 0.0
@@ -94,7 +102,13 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                 continue                 # when last seen: it would do the same again
             dirty[i] = False
             hi = h[i]                    # its donors come later: what it held at the start
-            free[i] = True
+            free[0, i] = True
+            free[1, i] = True
+            if hi > brim[i]:             # another stage left it above the wall: that pours
+                poured += hi - brim[i]
+                hi = h[i] = brim[i]
+                changed = True
+                wake_uphill(i)
             if hi <= 0.0:
                 continue
             phi_i = hi + b[i]
@@ -103,19 +117,20 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
             k0 = neighbour(0, i)
             k1 = neighbour(1, i) if n_axes == 2 else i
             # held along an axis: a wall, the tool or a held column in front along it
-            held0 = n_axes == 2 and (k0 == i or not free[k0])
-            held1 = n_axes == 2 and (k1 == i or not free[k1])
+            held0 = n_axes == 2 and (k0 == i or not free[0, k0])
+            held1 = n_axes == 2 and (k1 == i or not free[1, k1])
             for a in range(n_axes):
                 k = k0 if a == 0 else k1
                 if k == i:               # a wall (or the tool) in front: it stays
+                    free[a, i] = False
                     continue
                 q = 0.0
                 drop = phi_i - (h[k] + b[k])
                 other_held = held1 if a == 0 else held0
                 if drop > threshold[a] and (alone[a] or not other_held):
                     q = weight[a] * hi if film else courant[a] * hi   # it slides on
-                    if not free[k]:              # the one in front is held: no more than
-                        q = min(q, max(0.0, 0.5 * (hi - h[k])) * held[a])  # levels
+                    if not free[a, k] and h[k] >= hold * hi:  # held in front, thick
+                        q = 0.0                  # enough to hold it back: it stops
                 if drop > steepest[a]:           # steeper than repose: runs down over it
                     q = max(q, min(courant[a] * hi, 0.5 * (drop - steepest[a])))
                 if q < negligible:
@@ -123,11 +138,14 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                 if q > 0.0:
                     hk = h[k] + q
                     changed = changed or hk != h[k]
+                    if hk > brim[k]:             # full to the wall at the rim: a sink,
+                        poured += hk - brim[k]   # what rises above the wall pours out
+                        hk = brim[k]
                     h[k] = hk
                     out += q
                     dirty[k] = True          # it holds more: seen again next substep
-            share = hi if film else total * hi
-            free[i] = out >= share * (1.0 - 1e-12)
+                share = weight[a] * hi if film else courant[a] * hi
+                free[a, i] = q >= share * (1.0 - 1e-12)
             if out > 0.0:
                 h[i] = max(0.0, hi - out)    # rounding only: out never exceeds hi
                 changed = changed or h[i] != hi
@@ -137,7 +155,7 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
         moved += sub
         if sub == 0.0:
             break
-    return moved, changed
+    return moved, changed, poured
 
 
 @njit

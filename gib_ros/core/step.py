@@ -9,7 +9,8 @@ on a frozen :class:`gib_ros.core.scene.Scene`:
    the spatula or ladle moves to its new pose, pushing the GIB ahead of it (what it pushes
    over the rim is spilled); its cells are blocked for the stages below while it is there;
 2. **slide** (§II.B, :func:`gib_ros.core.manipulation_ts.slide_stage`): the manipulation TS
-   moves the GIB over the bottom once the tilt passes the friction angle;
+   moves the GIB over the bottom once the tilt passes the friction angle (a full rim pours
+   in each of its substeps);
 3. **collapse** (§II.C or §III, the scene's collapse model from
    :data:`gib_ros.core.collapse_models.COLLAPSE_MODELS`): keeps the surface at the angle
    of repose where the model sees it (the §III TS reshapes whole cone-shaped areas);
@@ -17,8 +18,9 @@ on a frozen :class:`gib_ros.core.scene.Scene`:
    off): wherever a neighbour pair is still steeper than repose against the current
    gravity, material passes downhill until it is not, paced in physical time, outside the
    areas a collapse in progress owns;
-5. **pour** (:func:`gib_ros.core.manipulation_ts.pour_stage`): what rises above the wall at
-   the rim pours out and is counted as spilled;
+5. **pour** (:func:`gib_ros.core.manipulation_ts.pour_stage`): what the collapse left above
+   the wall at the rim pours out; with what the slide and the avalanche poured in their
+   substeps, it is counted as spilled;
 6. **settle**: a frame that changed nothing, with nothing in progress, marks the state
    settled; until gravity changes or heights are written, later frames return at once
    (``StepResult.idle``), so a settled pile in a still container costs almost nothing.
@@ -122,7 +124,7 @@ def _subframe(scene, state, dt: float) -> StepResult:
     container = scene.container
     tool = _move_tool(scene, state)                                              # tool
     blocked = tool.blocked
-    slid = slide_stage(scene, state, dt, blocked)                                # 2. slide
+    slid, slide_poured = slide_stage(scene, state, dt, blocked)                  # 2. slide
     o = state.orientation
     collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
         b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
@@ -132,7 +134,7 @@ def _subframe(scene, state, dt: float) -> StepResult:
     if blocked is not None:
         busy = blocked if busy is None else (busy | blocked)
     avalanche, poured = avalanche_stage(scene, state, dt, busy)                  # 4. avalanche
-    spilled = pour_stage(scene, state) + tool.spilled + poured                   # 5. pour
+    spilled = pour_stage(scene, state) + tool.spilled + poured + slide_poured    # 5. pour
     moved = slid + collapse.moved + avalanche + tool.moved
     if collapse.moved + avalanche + tool.moved > 0.0 or spilled > 0.0:   # heights changed:
         state.slide_jammed = False                                       # it may slide

@@ -12,8 +12,10 @@ from gib_ros.core import Scene, SimState, Simulator
 from gib_ros.core.avalanche import SETTLE_TOLERANCE, repose_thresholds
 from gib_ros.core.gravity import (STANDARD_GRAVITY, gravity_from_quaternion, orient,
                                   quaternion_from_tilt)
-from gib_ros.core.manipulation_ts import (FILM_HEIGHT, MAX_SLIDE_SPEED, SLIDE_COURANT, slide,
-                                          slide_speed, slide_stage, substeps_for)
+from gib_ros.core.manipulation_ts import (FILM_HEIGHT, HOLD_RATIO, MAX_SLIDE_SPEED,
+                                          SLIDE_COURANT, slide, slide_speed, slide_stage,
+                                          substeps_for)
+from gib_ros.eval.scenes import square_pan
 from gib_ros.eval.stability import tilt_gravity
 
 DX = 0.01
@@ -30,6 +32,21 @@ def scene(dx=DX, **extra):
 def tilted(sc, roll, pitch):
     g = gravity_from_quaternion(quaternion_from_tilt(roll, pitch))
     return orient(g, sc.container.cells)
+
+
+def at_the_low_wall(sc, pitch, wall_h, behind_h):
+    """A state of ``sc`` tilted ``pitch`` deg (downhill +x) and sliding at full speed, with
+    the middle row's column at the +x wall ``wall_h`` and the one behind it ``behind_h``
+    thick (m), nothing else: (state, the wall column's index, the one behind's)."""
+    cells = sc.container.cells
+    row = cells.rows == N // 2
+    wall_cell = int(np.flatnonzero(row & (cells.cols == N - 1))[0])
+    a = int(np.flatnonzero(row & (cells.cols == N - 2))[0])
+    state = SimState.initial(sc)
+    state.orientation = tilted(sc, 0.0, pitch)
+    state.h[wall_cell], state.h[a] = wall_h, behind_h
+    state.slide_speed = MAX_SLIDE_SPEED
+    return state, wall_cell, a
 
 
 @pytest.mark.parametrize("roll, pitch", [(0.0, 30.0), (30.0, 0.0), (-20.0, 20.0), (5.0, 10.0)])
@@ -84,17 +101,10 @@ def test_past_the_angle_of_repose_material_runs_over_the_pile_in_front_and_stops
     """Tilted 50 degrees (past repose, 40): a column runs down onto the thicker one against
     the low wall, half its excess slope a substep, and never past the repose slope."""
     sc = scene()
-    cells = sc.container.cells
-    state = SimState.initial(sc)
-    state.orientation = tilted(sc, 0.0, 50.0)
+    state, wall_cell, a = at_the_low_wall(sc, 50.0, 0.011, 0.010)  # the one in front thicker
     down = -state.orientation.up[:2]
     assert down[0] > 0 and abs(down[1]) < 1e-12                # downhill is +x
-    row = cells.rows == N // 2
-    wall_cell = int(np.flatnonzero(row & (cells.cols == N - 1))[0])
-    a = int(np.flatnonzero(row & (cells.cols == N - 2))[0])
-    state.h[wall_cell], state.h[a] = 0.011, 0.010               # the one in front is thicker
-    state.slide_speed = MAX_SLIDE_SPEED
-    slid = slide_stage(sc, state, 1 / 20)                        # 2.5 cells: 5 substeps
+    slid, _ = slide_stage(sc, state, 1 / 20)                      # 2.5 cells: 5 substeps
     phi = state.h + state.orientation.b
     steepest = DX * sc.material.tan_repose
     assert slid > 0.0 and state.h[a] < 0.010
@@ -102,26 +112,83 @@ def test_past_the_angle_of_repose_material_runs_over_the_pile_in_front_and_stops
     assert state.h.sum() == pytest.approx(0.021, rel=1e-12)
 
 
-def test_onto_a_held_column_a_column_pours_no_more_than_levels_the_two():
-    """Tilted 25 degrees (past friction, below repose), the column at the low wall held: a
-    thinner one behind it stays, a thicker one pours no more than levels the two (in
-    half-steps), so nothing packs up thicker than what feeds it."""
+@pytest.mark.parametrize("held, behind, after", [
+    (0.004, 0.002, (0.004, 0.002)),         # a thinner column behind a held one stays
+    (0.002, 0.002 / HOLD_RATIO, (0.002, 0.004)),   # so does one up to twice as thick
+    (0.0019, 0.004, (0.0039, 0.002)),       # a thicker one runs on over it, once
+    (1e-4, 0.010, (0.0051, 0.005))])        # and over a held film
+def test_a_held_column_holds_back_one_up_to_twice_as_thick(held, behind, after):
+    """Tilted 25 degrees (past friction, below repose), the column at the low wall held:
+    the column behind it stops if the held one is at least HOLD_RATIO (a half) of its
+    thickness, and otherwise runs on over it with its share, which leaves the held one no
+    thicker than the column was. So a layer jams as it arrives instead of levelling on with
+    what holds it, and a thin held film does not hold back a thick heap."""
     sc = scene()
-    cells = sc.container.cells
-    row = cells.rows == N // 2
-    wall_cell = int(np.flatnonzero(row & (cells.cols == N - 1))[0])
-    a = int(np.flatnonzero(row & (cells.cols == N - 2))[0])
-    for held, behind in [(0.004, 0.002), (0.002, 0.004)]:
-        state = SimState.initial(sc)
-        state.orientation = tilted(sc, 0.0, 25.0)
-        state.h[wall_cell], state.h[a] = held, behind
-        state.slide_speed = MAX_SLIDE_SPEED
-        slide_stage(sc, state, 1 / 20)
-        if behind <= held:
-            assert (state.h[wall_cell], state.h[a]) == (held, behind) and state.slide_jammed
-        else:
-            assert held < state.h[wall_cell] <= state.h[a] < behind
-        assert state.h.sum() == pytest.approx(held + behind, rel=1e-12)
+    state, wall_cell, a = at_the_low_wall(sc, 25.0, held, behind)
+    slide_stage(sc, state, 1 / 20)
+    assert (state.h[wall_cell], state.h[a]) == pytest.approx(after, rel=1e-12)
+    assert state.slide_jammed == (after == (held, behind))   # a call that moves nothing
+    assert state.h.sum() == pytest.approx(held + behind, rel=1e-12)
+
+
+def _heap_to_the_low_wall(n, seconds=6.0):
+    """A 1e-4 m^3 heap of 35 deg flanks 8 cm uphill of the centre of a 0.3 m square pan of
+    n^2 cells (5 cm wall), tilted to 12 deg past friction towards +x over 0.5 s and held,
+    the default model: (simulated s after which the field stays within 1 % (L1 / volume) of
+    its final one, the final heights, the pan's x of each column (m))."""
+    sim = Simulator({**square_pan(0.3, n, wall_height=0.05), "initial": {
+        "preset": "pile", "volume": 1e-4, "angle_deg": 35.0, "centre": [-0.08, 0.0]}})
+    tilt = sim.material.friction_angle_deg + 12.0
+    dt = 1 / 60
+    fields = []
+    for k in range(round((0.5 + seconds) / dt)):
+        sim.step(gravity=tilt_gravity(tilt * min(1.0, (k + 1) * dt / 0.5)), dt=dt)
+        fields.append(np.array(sim.heights))
+    final = fields[-1]
+    off = [np.abs(f - final).sum() / final.sum() >= 0.01 for f in fields]
+    packed = (len(off) - off[::-1].index(True)) * dt
+    x, _ = sim.container.grid_xy()
+    return packed, final, x
+
+
+def test_a_heap_slides_to_the_low_wall_and_packs_in_a_time_the_grid_does_not_set():
+    """Past friction, a heap slides down to the low wall and comes to rest there in a time
+    set by the material, not by the cell: on 16^2, 32^2 and 64^2 cells it is within 1 % of
+    its final shape after about the same time (0.77, 0.85, 1.0 s measured; when a held
+    column levelled on with the one behind it each substep, 1.3, 1.8 and 3.0 s, twice as
+    long at each halving of the cell), and the final heaps lie alike on 32^2 and 64^2: under
+    2 % of the heap on the uphill half (1.4 and 0.1 % measured: a film thinner than the
+    slide's tolerance, a thousandth of a cell, stays), centroids 7.0 and 7.5 cm downhill of
+    the centre."""
+    runs = {n: _heap_to_the_low_wall(n) for n in (16, 32, 64)}
+    times = {n: r[0] for n, r in runs.items()}
+    assert times[64] < 1.5 * times[16], times
+    centroid = {}
+    for n in (32, 64):
+        _, final, x = runs[n]
+        assert final[x < 0.0].sum() < 0.02 * final.sum(), n
+        centroid[n] = float((final * x).sum() / final.sum())
+    assert abs(centroid[64] - centroid[32]) < 0.02, centroid
+    assert centroid[64] > 0.05, centroid
+
+
+def test_a_full_rim_pours_in_every_substep():
+    """A rim cell is a sink in each slide substep: what rises above the wall there pours out
+    at once (and what another stage left above it pours when the slide first looks at it).
+    A column ten wall heights thick behind a full rim cell passes half of itself a substep
+    and that half pours (10 -> 5 -> 2.5 -> 1.25 wall heights), until the rim, full, holds
+    it (1.25 is under twice the wall). Poured once a frame, the rim would have held it
+    after the first substep."""
+    wall = 0.002
+    sc = scene(wall_height=wall)
+    state, rim, a = at_the_low_wall(sc, 25.0, 1.5 * wall, 10 * wall)
+    slid, poured = slide_stage(sc, state, 1 / 20)                  # 5 substeps
+    area = sc.container.cell_area
+    assert (state.h[rim], state.h[a]) == pytest.approx((wall, 1.25 * wall), rel=1e-12)
+    assert poured == pytest.approx((0.5 + 8.75) * wall * area, rel=1e-12)
+    assert state.spilled == poured
+    assert slid == pytest.approx(8.75 * wall * area, rel=1e-12)
+    assert state.h.sum() * area + poured == pytest.approx(11.5 * wall * area, rel=1e-12)
 
 
 def test_the_volume_a_slide_reports_is_what_left_its_cells():
@@ -194,7 +261,7 @@ def test_a_jammed_layer_rests_until_something_changes():
     low = cells.cols == cells.cols.max()
     state.h[low] = 0.0                                  # the column at the wall taken away
     state.slide_jammed = False                          # (the frame clears it: heights changed)
-    moved = sum(slide_stage(sc, state, 1 / 60) for _ in range(60))
+    moved = sum(slide_stage(sc, state, 1 / 60)[0] for _ in range(60))
     assert moved > 0.0
 
 

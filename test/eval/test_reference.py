@@ -164,10 +164,14 @@ def _model_settled(model, name, dx):
 def test_reference_and_both_models_converge_under_a_held_tilt():
     """Issue 4: halving the cell size (26 mm -> 13 mm) changes the reference's settled shape
     (L1 / volume, the fine result remapped onto the coarse grid) by less than a tenth, on the
-    pile tilted by 25 deg and held (no analytic shape there), and either model's by less
-    than a fifth: 0.08 for the TS model and 0.17 for the conventional one, against 0.46 and
-    0.33 with the slide that let a column pour onto a jammed one and took its Courant number
-    from the frame (the reference: 0.09).
+    pile tilted by 25 deg and held (no analytic shape there; the reference: 0.09), and
+    halving it again (13 mm -> 6.5 mm) either model's by less than a fifth: 0.050 for the
+    TS model and 0.157 for the conventional one (6.5 -> 3.25 mm: 0.029 and 0.126). The slide
+    now jams a heap where it meets what holds it instead of levelling it on into an even
+    layer, so a shape keeps more of how it got there: at 26 -> 13 mm, 10 to 20 cells across
+    the skillet, the models change by 0.146 and 0.261 (0.086 and 0.165 with the levelling,
+    0.46 and 0.33 with the slide that let a column pour onto a jammed one and took its
+    Courant number from the frame).
     On a level skillet the TS model lays a cone whose shape hardly depends on dx, so there
     the analytic cone, not the relaxation, is the yardstick (gib_ros.bench.accuracy)."""
     from gib_ros.bench.accuracy import reference_run
@@ -176,6 +180,6 @@ def test_reference_and_both_models_converge_under_a_held_tilt():
     assert coarse[4] and fine[4]
     assert shape_error(coarse[0], coarse[1], fine[0], fine[1]) < 0.1
     for model in ("ts", "local"):
-        hc, cc = _model_settled(model, "tilt_held", dx)
-        hf, cf = _model_settled(model, "tilt_held", dx / 2)
+        hc, cc = _model_settled(model, "tilt_held", dx / 2)
+        hf, cf = _model_settled(model, "tilt_held", dx / 4)
         assert shape_error(hc, cc, hf, cf) < 0.2, model

@@ -78,8 +78,11 @@ def test_unknown_type_names_the_type():
 # --- synthetic sessions: the node's publishing rule on the core, timing known exactly --------
 P = 1.0 / 60.0
 T0 = 1_700_000_000.0
-TILTS = [(0.0, 0.0, 0.0), (0.6, 0.0, 25.0), (1.6, 0.0, 0.0), (2.6, -20.0, 0.0),
-         (3.4, 0.0, 0.0)]            # (from time s, roll deg, pitch deg)
+# (from time s, roll deg, pitch deg); the change at 0.9 s comes while the heap slides, so a
+# pose taken a step late changes a field the node published (the heap at rest publishes
+# nothing until the next pose, and a late pose then replays the same)
+TILTS = [(0.0, 0.0, 0.0), (0.6, 0.0, 25.0), (0.9, 0.0, 30.0), (1.6, 0.0, 0.0),
+         (2.6, -20.0, 0.0), (3.4, 0.0, 0.0)]
 
 
 def _time(t):
