@@ -1,12 +1,14 @@
 """Frame rate on a large grid while a whole pile collapses and slides (issue 9).
 
 Run: ``gib_bench --large [--quick] [--json]`` (the ``large`` object), or
-``python -m gib_ros.bench.large_pan [--quick] [--cells N] [--hold S] [--chart PNG]``;
+``python -m gib_ros.bench.large_pan [--quick] [--cells N] [--hold S] [--shape] [--chart PNG]``;
 ``--chart`` also draws every frame of the run (its wall time, whether a TS collapse owned
 cells, the avalanche's awake cells and substeps): ``docs/large_pan_frames.png``, the
 README's picture. ``--cells`` and ``--hold`` change the grid and how long the tilt is held
-(long enough, until the GIB comes to rest: ``rest_s``; the README's Known limits give how
-that time grows with the grid today).
+(long enough, until the GIB comes to rest: ``rest_s``); ``--shape`` runs the scene a second
+time (the core is deterministic) to find ``shape_s``, when the field came within
+SHAPE_TOLERANCE of its final one and stayed there (the README's Known limits compare grids
+by both).
 
 The scene: a 0.3 m square pan gridded 256 x 256 (65,536 cells, all inside) with 5 cm walls,
 fried rice, the default model (TS collapse, §III, with the avalanche stage), a 2e-3 m^3 heap
@@ -25,7 +27,8 @@ counted); ``moving_fraction``: the share of frames in which something moved
 (``StepResult.moved``); ``spilled_fraction``: the share of the heap poured out by the end;
 ``p99_frame_ms`` and ``max_frame_ms``: the 99th percentile and the largest of the frames'
 wall times; ``rest_s``: when the GIB came to rest under the held tilt (s simulated; None:
-not within the run).
+not within the run); ``shape_s`` (with ``shape``, else None): the simulated time from which
+every frame's field is within SHAPE_TOLERANCE (L1 / its volume) of the run's final field.
 """
 from __future__ import annotations
 
@@ -46,12 +49,31 @@ RAMP_S = 0.5
 HOLD_S = 2.5
 QUICK_S = 0.5                  # s simulated in all with --quick
 DT = 1.0 / 60.0
+#: ``shape_s``: within this L1 / volume of the final field (the column bench's 1 %)
+SHAPE_TOLERANCE = 0.01
+
+
+def _simulator(cells: int) -> Simulator:
+    """The scene of the module docstring on a pan of ``cells`` across."""
+    return Simulator({**scenes.square_pan(SIDE, cells, wall_height=WALL_HEIGHT), "initial": HEAP})
+
+
+def _shape_s(cells: int, gravities, final: np.ndarray) -> float:
+    """The simulated time (s) from which a second run of the same frames stays within
+    SHAPE_TOLERANCE (L1 / volume) of ``final``, the first run's last field."""
+    sim, volume, last_off = _simulator(cells), float(final.sum()), -1
+    for k, g in enumerate(gravities):
+        sim.step(gravity=g, dt=DT)
+        if np.abs(sim.heights - final).sum() >= SHAPE_TOLERANCE * volume:
+            last_off = k
+    return (last_off + 1) * DT
 
 
 def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=None,
-              hold_s: float | None = None) -> dict:
+              hold_s: float | None = None, shape: bool = False) -> dict:
     """{"cells", "model", "frames", "seconds", "frames_per_s", "p99_frame_ms", "max_frame_ms",
-    "active_fraction", "moving_fraction", "spilled_fraction", "tilt_deg", "rest_s"} of the
+    "active_fraction", "moving_fraction", "spilled_fraction", "tilt_deg", "rest_s",
+    "shape_s"} of the
     run in the module docstring (``cells`` across, default CELLS; the tilt held ``hold_s``
     s, default HOLD_S). ``rest_s``: the simulated time (s) at the end of the frame after
     which the GIB is at rest under the held tilt (the state settled), None if it is still
@@ -61,7 +83,7 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
     collapse owned cells during it)}, for :func:`write_frame_chart`."""
     cells = CELLS if cells is None else cells
     warm_up()
-    sim = Simulator({**scenes.square_pan(SIDE, cells, wall_height=WALL_HEIGHT), "initial": HEAP})
+    sim = _simulator(cells)
     n_cells = sim.container.n_cells
     tilt = sim.material.friction_angle_deg + TILT_PAST_FRICTION_DEG
     n_ramp = int(round(RAMP_S / DT))
@@ -92,7 +114,8 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
            "active_fraction": float(np.mean(awake)) / n_cells,
            "moving_fraction": moving / frames,
            "spilled_fraction": sim.spilled / sim.initial_volume, "tilt_deg": tilt,
-           "rest_s": rest_s}
+           "rest_s": rest_s,
+           "shape_s": _shape_s(cells, gravities, np.array(sim.heights)) if shape else None}
     if log:
         log(f"large pan {n_cells} cells, heap sliding at {tilt:.0f} deg: "
             f"{out['frames_per_s']:.1f} frames/s over {frames} frames (p99 "
@@ -101,7 +124,9 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
             f"something moved in {100 * out['moving_fraction']:.0f}% of frames, "
             f"{100 * out['spilled_fraction']:.0f}% spilled, "
             + (f"at rest after {rest_s:.2f} s" if rest_s is not None
-               else f"still moving after {frames * DT:.1f} s"))
+               else f"still moving after {frames * DT:.1f} s")
+            + (f", within {100 * SHAPE_TOLERANCE:g} % of its final shape after "
+               f"{out['shape_s']:.2f} s" if shape else ""))
     return out
 
 
@@ -157,6 +182,9 @@ def main(argv=None) -> int:
                         help=f"cells across the pan (default {CELLS})")
     parser.add_argument("--hold", type=float, default=HOLD_S, metavar="S",
                         help=f"seconds the tilt is held after the ramp (default {HOLD_S})")
+    parser.add_argument("--shape", action="store_true",
+                        help="run the scene twice to report shape_s, when the field came "
+                             f"within {100 * SHAPE_TOLERANCE:g} % of its final one")
     parser.add_argument("--chart", default=None, metavar="PNG",
                         help="draw every frame of the run into this PNG "
                              "(docs/large_pan_frames.png is the README's)")
@@ -164,7 +192,8 @@ def main(argv=None) -> int:
     trace = [] if args.chart else None
     if args.cells < 2 or not args.hold >= 0.0:
         parser.error("--cells must be at least 2 and --hold a number of seconds >= 0")
-    out = large_pan(args.quick, cells=args.cells, log=print, trace=trace, hold_s=args.hold)
+    out = large_pan(args.quick, cells=args.cells, log=print, trace=trace, hold_s=args.hold,
+                    shape=args.shape)
     if args.chart:
         print(f"wrote {write_frame_chart(trace, args.chart, chart_title(out))}")
     return 0

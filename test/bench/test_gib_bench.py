@@ -60,14 +60,22 @@ def test_large_pan_figures(monkeypatch, capsys):
     assert 0.0 <= r["spilled_fraction"] <= 1.0
     assert 0.0 < r["p99_frame_ms"] <= r["max_frame_ms"] <= 1e3 * r["seconds"]
     assert r["rest_s"] is None                           # 0.5 s: the heap still slides
+    assert r["shape_s"] is None                          # not asked for
 
 
 def test_large_pan_held_until_the_gib_rests():
+    """The held heap comes to rest within the run; it reaches its final shape (within 1 %)
+    before it rests, and in about the same time on 24^2 and 48^2 cells (0.77 and 0.88 s
+    measured; 2.85 and 5.3 s when a held column levelled on with the one behind it, the
+    time doubling at every halving of the cell)."""
     from gib_ros.bench import large_pan
-    out = large_pan.large_pan(cells=24, hold_s=20.0)
+    out = large_pan.large_pan(cells=24, hold_s=20.0, shape=True)
     duration = large_pan.RAMP_S + 20.0
     assert out["rest_s"] is not None and large_pan.RAMP_S < out["rest_s"] <= duration + 1e-9
     assert out["frames"] == round(duration / large_pan.DT)
+    assert 0.0 < out["shape_s"] <= out["rest_s"]
+    finer = large_pan.large_pan(cells=48, hold_s=20.0, shape=True)
+    assert finer["shape_s"] < 1.3 * out["shape_s"], (out["shape_s"], finer["shape_s"])
     with pytest.raises(SystemExit):
         large_pan.main(["--cells", "1"])
 
