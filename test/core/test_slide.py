@@ -274,10 +274,11 @@ def potential_energy(h, b):
 @given(seed=st.integers(0, 2 ** 31), roll=st.floats(-60, 60), pitch=st.floats(-60, 60),
        dt=st.sampled_from([1 / 240, 1 / 60, 1 / 10]), speed=st.floats(0.0, MAX_SLIDE_SPEED))
 def test_nothing_climbs_and_volume_is_kept(seed, roll, pitch, dt, speed):
-    """On random fields under any tilt: every frame keeps the volume, keeps heights >= 0,
-    never raises the highest surface point and never raises the potential energy (sliding
-    only lowers the GIB: a column pours only onto a surface below its own). A slide that
-    let a column pour onto a jammed one built towers (a 49 mm layer at 25 deg to 565 mm)."""
+    """On random fields under any tilt: every frame keeps the volume (with what poured over
+    the rim), keeps heights >= 0, never raises the highest surface point and never raises
+    the potential energy (sliding only lowers the GIB: a column pours only onto a surface
+    below its own, or over the wall). A slide that let a column pour onto a jammed one
+    built towers (a 49 mm layer at 25 deg to 565 mm)."""
     sc = scene(0.005)
     cells = sc.container.cells
     rng = np.random.default_rng(seed)
@@ -287,13 +288,17 @@ def test_nothing_climbs_and_volume_is_kept(seed, roll, pitch, dt, speed):
     state.slide_speed = speed
     b = state.orientation.b if state.orientation.b is not None else np.zeros(cells.n)
     v0 = state.h.sum()
+    area, wall = sc.container.cell_area, sc.container.wall_height
+    lowest_pour = float(b[cells.rim].min()) + wall   # no material pours from below this
     for _ in range(30):
         phi_max, energy = (state.h + b)[state.h > 0].max(initial=-np.inf), potential_energy(
             state.h, b)
-        slide_stage(sc, state, dt)
-        assert np.all(state.h >= 0.0) and abs(state.h.sum() - v0) <= 1e-12 * max(v0, 1e-300)
+        _, poured = slide_stage(sc, state, dt)
+        kept = state.h.sum() + state.spilled / area
+        assert np.all(state.h >= 0.0) and abs(kept - v0) <= 1e-12 * max(v0, 1e-300)
         assert (state.h + b)[state.h > 0].max(initial=-np.inf) <= phi_max + 1e-12
-        assert potential_energy(state.h, b) <= energy + 1e-15
+        # what poured out took its energy with it, at least lowest_pour a unit of height
+        assert potential_energy(state.h, b) <= energy - poured / area * lowest_pour + 1e-15
 
 
 @settings(max_examples=60, deadline=None)
