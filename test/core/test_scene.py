@@ -142,7 +142,10 @@ def test_presets_put_nothing_outside_and_hold_their_volume(vertices, preset):
     a = path.contains_points(points, radius=1e-7).reshape(X.shape)
     b = path.contains_points(points, radius=-1e-7).reshape(X.shape)
     clear = a == b
-    assert np.array_equal(c.mask[clear], a[clear]) and clear.mean() > 0.9
+    # (most centres are clear of the edges; a polygon whose edges run along rows of cell
+    # centres, a square turned 45 deg on the grid's diagonals, leaves a tenth of its box
+    # on them)
+    assert np.array_equal(c.mask[clear], a[clear]) and clear.mean() >= 0.8
 
 
 def test_circle_mask_is_symmetric():
