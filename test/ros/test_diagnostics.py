@@ -133,7 +133,10 @@ def test_diagnostic_array_message():
 def test_node_diagnostics_warn_when_starved_and_come_back_to_ok(
         ros_context, executor, spin_until):
     """rate_hz 1000 on a fine grid whose pile keeps moving: more than the host can step, so
-    /diagnostics warns; at rate_hz 20 it is OK again; a rejected pose warns once."""
+    /diagnostics warns; at rate_hz 20 it is OK again; a rejected pose warns once. The grid
+    has 0.8 mm cells (about 83,000): on 1.5 mm cells a fast host kept up 1,000 steps/s
+    for the 90 s the test waits (at 63196bd, whose jammed heap costs a 1 ms step less than
+    the levelled layer did), and on 0.8 mm cells it reached 468 to 502."""
     import math
     import signal
 
@@ -151,7 +154,7 @@ def test_node_diagnostics_warn_when_starved_and_come_back_to_ok(
     ns = '/diag_proc'
     name = ns + '/gib_simulator'
     argv = [script('gib_simulator'), '--ros-args', '-r', '__ns:=' + ns, '-p',
-            'resolution:=0.0015', '-p', 'rate_hz:=1000.0', '-p', 'marker_rate_hz:=1.0']
+            'resolution:=0.0008', '-p', 'rate_hz:=1000.0', '-p', 'marker_rate_hz:=1.0']
     with Child(argv) as proc:
         node = rclpy.create_node('diag_client', namespace=ns, context=ros_context)
         executor.add_node(node)
