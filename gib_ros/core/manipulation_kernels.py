@@ -46,8 +46,12 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
     falls past friction along it (``alone``): the wall takes the push along the held axis,
     and what is left of gravity along the other no longer overcomes the friction of the
     bottom (Coulomb: tan(tilt) |d_a| > tan(mu)), so a pile pressed against a wall across
-    the fall line does not creep along it. A face steeper than ``steepest`` runs down half
-    its excess (at most the column's share). What is below ``negligible`` stops. A rim
+    the fall line does not creep along it. What slides below ``negligible`` stops. A face
+    steeper than ``steepest`` by more than ``negligible`` (the avalanche's tolerance) runs
+    down half its excess (at most the column's share), however small that half is: with
+    the cut applied to it too, the slide left faces up to two tolerances over repose, long
+    ramps the avalanche could only relax from their ends (on the large pan's 256^2 grid
+    its last cell slept 26.8 s after the tilt instead of 6.4 s). A rim
     cell full to the wall is a sink: what a column passes to it above the wall pours out
     at once (a column another stage left above the wall pours when it is looked at), so a
     full rim drains in every substep. Stops early once a substep moves nothing.
@@ -131,10 +135,10 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                     q = weight[a] * hi if film else courant[a] * hi   # it slides on
                     if not free[a, k] and h[k] >= hold * hi:  # held in front, thick
                         q = 0.0                  # enough to hold it back: it stops
-                if drop > steepest[a]:           # steeper than repose: runs down over it
-                    q = max(q, min(courant[a] * hi, 0.5 * (drop - steepest[a])))
                 if q < negligible:
                     q = 0.0
+                if drop - steepest[a] > negligible:  # steeper than repose: runs down over it
+                    q = max(q, min(courant[a] * hi, 0.5 * (drop - steepest[a])))
                 if q > 0.0:
                     hk = h[k] + q
                     changed = changed or hk != h[k]

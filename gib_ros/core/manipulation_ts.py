@@ -178,8 +178,9 @@ def slide(h: np.ndarray, b: np.ndarray, cells, dx: float, up: np.ndarray,
     a film under FILM_HEIGHT moves on whole; a surface falling more steeply than the angle
     of repose (the avalanche's threshold for the pair) runs down over the pile in front,
     half its excess a substep, held or not;
-    fluxes below SETTLE_TOLERANCE dx stop (the run limit halves towards 0: what is left
-    is no grain). After the first substep the kernel looks again only at the
+    sliding fluxes below SETTLE_TOLERANCE dx stop (what is left is no grain), and a face
+    runs down while it is more than that over repose (the avalanche's tolerance: the two
+    stages agree on which faces stand). After the first substep the kernel looks again only at the
     columns that can pass more than they did (its active region, exact: see
     :func:`gib_ros.core.manipulation_kernels.slide_substeps`). ``up`` must not be tipped
     over (there is no bottom to slide on).

@@ -172,6 +172,29 @@ def test_a_heap_slides_to_the_low_wall_and_packs_in_a_time_the_grid_does_not_set
     assert centroid[64] > 0.05, centroid
 
 
+def test_the_slide_leaves_no_face_over_the_avalanches_tolerance():
+    """Past friction, a held ramp along the fall line whose every face is 1.6 tolerances
+    steeper than repose (what the slide used to leave: its run down stopped below two
+    tolerances, where a half-excess flux fell under the cut) is run down by the slide until
+    every face is within the avalanche's tolerance: the two stages agree on which faces
+    stand, to the tolerance. A ramp left over it the avalanche can only relax from its ends,
+    a diffusion: on the large pan's 256^2 grid it crept on for 20 s."""
+    sc = scene()
+    cells = sc.container.cells
+    o = tilted(sc, 0.0, 30.0)
+    tol = SETTLE_TOLERANCE * DX
+    steepest = repose_thresholds(o.up, DX, sc.material.tan_repose)[0]    # along +x
+    row = np.flatnonzero(cells.rows == N // 2)
+    row = row[np.argsort(cells.cols[row])]                     # uphill to the low wall
+    h = np.zeros(cells.n)
+    phi = o.b[row[-1]] + 0.01 + np.arange(N)[::-1] * (steepest + 1.6 * tol)   # 1 cm at the wall
+    h[row] = phi - o.b[row]
+    assert np.all(h[row] > 0.0) and np.all(h[row][1:] >= 0.5 * h[row][:-1])   # held
+    slide(h, o.b, cells, DX, o.up, sc.material.tan_friction, 200, sc.material.tan_repose)
+    excess = (h + o.b)[row][:-1] - (h + o.b)[row][1:] - steepest
+    assert excess.max() <= tol * (1 + 1e-9), excess.max() / tol
+
+
 def test_a_full_rim_pours_in_every_substep():
     """A rim cell is a sink in each slide substep: what rises above the wall there pours out
     at once (and what another stage left above it pours when the slide first looks at it).
