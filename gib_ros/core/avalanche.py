@@ -128,7 +128,7 @@ import math
 import numpy as np
 
 from .compiled import njit
-from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS, FLOW_OFFSETS
+from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS, FLOW_OFFSETS, no_brim
 from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom, tipped_over,
                       unit_gravity)
 
@@ -800,7 +800,7 @@ class Avalanche:
         self._changed = np.zeros(n, dtype=np.uint8)
         self._unblocked = np.zeros(n, dtype=np.bool_)
         # the height a cell pours out above (m)
-        self._brim = container.brim if pours_at_rim else _read_only(np.full(n, math.inf))
+        self._brim = container.brim if pours_at_rim else no_brim(n)
         self._record = np.zeros((1, N_OFFSETS))
         self._no_indices = np.zeros(0, dtype=np.int64)
         self._level = cells.level_bottom          # the bottom of a level container

@@ -167,6 +167,16 @@ def cell_volume(h: np.ndarray, cell_area: float) -> float:
     return _height_sum(h) * cell_area
 
 
+@functools.lru_cache(maxsize=8)
+def no_brim(n: int) -> np.ndarray:
+    """A read-only cell vector of n inf: a :attr:`Container.brim` over which nothing pours
+    (for the slide and the avalanche used without a rim; read-only like the container's,
+    so their kernels keep one compiled signature)."""
+    brim = np.full(n, math.inf)
+    brim.setflags(write=False)
+    return brim
+
+
 @njit
 def _height_sum(h):
     """sum h (m), compensated (Neumaier's variant of Kahan summation): the error stays at

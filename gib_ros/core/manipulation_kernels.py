@@ -129,10 +129,11 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                     free[a, i] = False
                     continue
                 q = 0.0
+                share = weight[a] * hi if film else courant[a] * hi   # sliding on along a
                 drop = phi_i - (h[k] + b[k])
                 other_held = held1 if a == 0 else held0
                 if drop > threshold[a] and (alone[a] or not other_held):
-                    q = weight[a] * hi if film else courant[a] * hi   # it slides on
+                    q = share                    # it slides on
                     if not free[a, k] and h[k] >= hold * hi:  # held in front, thick
                         q = 0.0                  # enough to hold it back: it stops
                 if q < negligible:
@@ -148,7 +149,6 @@ def slide_substeps(h, b, stencil, order, blocked, use_blocked, axis0, axis1, cou
                     h[k] = hk
                     out += q
                     dirty[k] = True          # it holds more: seen again next substep
-                share = weight[a] * hi if film else courant[a] * hi
                 free[a, i] = q >= share * (1.0 - 1e-12)
             if out > 0.0:
                 h[i] = max(0.0, hi - out)    # rounding only: out never exceeds hi

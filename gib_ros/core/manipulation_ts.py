@@ -56,6 +56,7 @@ import math
 import numpy as np
 
 from .avalanche import SETTLE_TOLERANCE, pair_thresholds
+from .container import no_brim
 from .gravity import STANDARD_GRAVITY, bottom_slope, vector_floats
 from .manipulation_kernels import pour_rim, slide_substeps
 
@@ -195,15 +196,6 @@ def _no_block(n: int) -> np.ndarray:
     return np.zeros(n, dtype=np.bool_)
 
 
-@functools.lru_cache(maxsize=8)
-def _no_brim(n: int) -> np.ndarray:
-    """A read-only cell vector of n inf, like :attr:`Container.brim` (one compiled
-    signature): no cell pours over a wall."""
-    a = np.full(n, math.inf)
-    a.setflags(write=False)
-    return a
-
-
 def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None, tan_tilt=None,
            brim=None):
     """(moved height summed over cells (m), whether a height changed, height poured over
@@ -243,7 +235,7 @@ def _slide(h, b, cells, dx, up, tan_friction, n_sub, tan_repose, blocked=None, t
         drop(tan_friction, ax), drop(tan_friction, ay), ax / share, ay / share,
         repose[axis_x] if axis_x >= 0 else 0.0, repose[axis_y] if axis_y >= 0 else 0.0,
         tan_tilt * ax > tan_friction, tan_tilt * ay > tan_friction, n_sub,
-        FILM_HEIGHT, SETTLE_TOLERANCE * dx, _no_brim(cells.n) if brim is None else brim,
+        FILM_HEIGHT, SETTLE_TOLERANCE * dx, no_brim(cells.n) if brim is None else brim,
         HOLD_RATIO)
     return float(moved), bool(changed), float(poured)
 
