@@ -127,6 +127,7 @@ import math
 
 import numpy as np
 
+from .cell_blocks import SKIP_BLOCK, block_all_equal, block_all_zero
 from .compiled import njit
 from .container import AXIS_OFFSETS, DIAGONAL_OFFSETS, FLOW_OFFSETS, no_brim
 from .gravity import (LEVEL_GRAVITY, STANDARD_GRAVITY, TIPPED_OVER_DEG, cell_bottom, tipped_over,
@@ -652,18 +653,25 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
     if mode == WAKE_UNSTABLE or mode == WAKE_CHANGED_OR_UNSTABLE:
         for j in range(n):               # every cell is looked at: the potential first
             phi[j] = h[j] + b[j]
-    start = 0
-    if mode == WAKE_CHANGED:             # most often nothing changed: skip to the first
-        while start < n:                 # block of 64 cells in which one did, counting
-            stop = min(start + 64, n)    # in a loop without branches (a fifth of the
-            diff = 0                     # time the loop below takes a cell)
-            for i in range(start, stop):
-                diff += h[i] != snap[i]
-            if diff:
-                break
-            start = stop
-    for p in range(start, n):
+    # blocks with nothing to look at are skipped whole (:mod:`gib_ros.core.cell_blocks`):
+    # with WAKE_CHANGED those no height of which changed, with WAKE_UNSTABLE those without
+    # material (no donor), with both those that are both
+    skip_unchanged = mode == WAKE_CHANGED or mode == WAKE_CHANGED_OR_UNSTABLE
+    skip_empty = mode == WAKE_UNSTABLE or mode == WAKE_CHANGED_OR_UNSTABLE
+    bits = h.view(np.uint64)
+    full = n - n % SKIP_BLOCK if mode != WAKE_GIVEN else 0
+    skip = np.empty(full // SKIP_BLOCK, dtype=np.bool_)   # in a pass of its own, so that
+    for q in range(skip.size):                            # its tests are vectorized
+        start = q * SKIP_BLOCK
+        skip[q] = ((not skip_unchanged or block_all_equal(h, snap, start))
+                   and (not skip_empty or block_all_zero(bits, start)))
+    p = 0
+    while p < n:
+        if p < full and p % SKIP_BLOCK == 0 and skip[p // SKIP_BLOCK]:
+            p += SKIP_BLOCK
+            continue
         i = where[p] if mode == WAKE_GIVEN else p
+        p += 1
         over = mode == WAKE_GIVEN
         changed = False
         if not over:

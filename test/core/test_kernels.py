@@ -20,20 +20,37 @@ def _pan(n=24, radius=0.1):
     return Container.build(regular_polygon(radius, 48), 0.05, 2.0 * radius / n)
 
 
+def _neumaier_sum(values) -> float:
+    """Neumaier's compensated sum of ``values`` in order, term by term (the definition)."""
+    s = c = 0.0
+    for x in values:
+        t = s + x
+        c += ((s - t) + x) if abs(s) >= abs(x) else ((x - t) + s)
+        s = t
+    return s + c
+
+
 @SETTINGS
 @given(st.integers(0, 2**31 - 1), st.integers(0, 70000), st.floats(-12.0, 0.0),
-       st.floats(0.0, 1.0))
-def test_the_volume_is_summed_to_about_one_rounding(seed, n, spread, film_share):
+       st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_the_volume_is_summed_to_about_one_rounding(seed, n, spread, film_share, empty_share):
     """cell_volume against the correctly rounded sum (math.fsum), on heights of widely
     different sizes (a heap with films of 1e-12 of its height): at most 2 ulps off, on
-    any number of cells (a plain running sum fails this on most draws)."""
+    any number of cells (a plain running sum fails this on most draws). With runs of empty
+    cells (``empty_share`` of runs of 50, across the kernel's blocks, some of them -0.0),
+    which the kernel skips a block at a time: the same bits as the compensated sum of
+    every cell in order."""
     rng = np.random.default_rng(seed)
     h = rng.uniform(0.0, 0.1, n) * np.where(rng.random(n) < film_share,
                                             10.0 ** rng.uniform(spread, 0.0, n), 1.0)
+    runs = np.repeat(rng.random(n // 50 + 1) < empty_share, 50)[:n]
+    h[runs] = np.where(rng.random(int(runs.sum())) < 0.01, -0.0, 0.0)
     exact = math.fsum(h.tolist())
     got = cell_volume(h, 1.0)
     assert abs(got - exact) <= 2.0 * math.ulp(exact)
     assert cell_volume(h, 4e-4) == got * 4e-4
+    if n <= 5000:                                     # the Python loop is slow
+        assert got == _neumaier_sum(h.tolist())
 
 
 @SETTINGS
@@ -158,8 +175,9 @@ def test_a_small_tilt_wakes_only_the_faces_it_sets_moving():
 
 
 @SETTINGS
-@given(st.integers(0, 2**31 - 1), st.floats(0.0, 50.0), st.floats(0.0, 1.0))
-def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt, changed_share):
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 50.0), st.floats(0.0, 1.0), st.booleans())
+def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(
+        seed, tilt, changed_share, spans):
     """Computed here with numpy:
 
     * WAKE_CHANGED_OR_UNSTABLE (a frame whose gravity changed) wakes exactly the donors,
@@ -171,12 +189,20 @@ def test_the_wake_passes_wake_the_donor_of_every_pair_over_threshold(seed, tilt,
       nothing;
 
     both leave the new heights remembered; WAKE_UNSTABLE, which only looks for donors,
-    leaves the remembered heights as they were."""
-    c = _pan(20)
+    leaves the remembered heights as they were. With ``spans``, the material and the
+    changes lie in one run of cells each, so the passes skip whole blocks of cells that
+    are empty or unchanged (:mod:`gib_ros.core.cell_blocks`)."""
+    c = _pan(40 if spans else 20)
     n = c.cells.n
     rng = np.random.default_rng(seed)
     h = np.ascontiguousarray(rng.uniform(0.0, 0.01, n) * (rng.random(n) < 0.6))
     snap = np.where(rng.random(n) < changed_share, rng.uniform(0.0, 0.01, n), h)
+    if spans:
+        inside = np.arange(n)
+        a, b = np.sort(rng.integers(0, n + 1, 2))
+        h[(inside < a) | (inside >= b)] = 0.0
+        a, b = np.sort(rng.integers(0, n + 1, 2))
+        snap = np.where((inside >= a) & (inside < b), snap, h)
     g = gravity_from_quaternion(*quaternion_from_tilt(tilt, 0.3 * tilt))
     av = Avalanche(c, math.tan(math.radians(40.0)), gravity=g)
     nb = av._nb
