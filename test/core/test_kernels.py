@@ -54,12 +54,19 @@ def test_the_volume_is_summed_to_about_one_rounding(seed, n, spread, film_share,
 
 
 @SETTINGS
-@given(st.integers(0, 2**31 - 1), st.integers(1, 40), st.floats(0.0, 0.2))
-def test_cone_apex_gives_the_exact_volume(seed, n, cap_share):
+@given(st.integers(0, 2**31 - 1), st.integers(1, 400), st.floats(0.0, 0.2), st.booleans())
+def test_cone_apex_gives_the_exact_volume(seed, n, cap_share, ties):
+    """On areas of up to 400 cells, with many equal breakpoints (``ties``: c on a mm grid,
+    caps at the floor), which the selection's partition must keep together."""
     rng = np.random.default_rng(seed)
     c = rng.uniform(0.0, 0.05, n)
     floor = rng.uniform(0.0, 0.01, n)
+    if ties:
+        c = np.round(c, 3)
+        floor = np.round(floor, 3)
     cap = np.where(rng.random(n) < cap_share, floor + rng.uniform(0.0, 0.02, n), np.inf)
+    if ties:
+        cap = np.where(rng.random(n) < 0.5, floor, cap)
     total = float(floor.sum() + rng.uniform(0.0, 0.05))
     a = ts_search.cone_apex(c, floor, cap, total)
     room = float(np.minimum(cap, 1e9).sum()) if np.isfinite(cap).all() else math.inf
