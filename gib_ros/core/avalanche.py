@@ -663,8 +663,8 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
     skip = np.empty(full // SKIP_BLOCK, dtype=np.bool_)   # in a pass of its own, so that
     for q in range(skip.size):                            # its tests are vectorized
         start = q * SKIP_BLOCK
-        skip[q] = ((not skip_unchanged or block_all_equal(h, snap, start))
-                   and (not skip_empty or block_all_zero(bits, start)))
+        skip[q] = ((not skip_empty or block_all_zero(bits, start))       # the cheaper
+                   and (not skip_unchanged or block_all_equal(h, snap, start)))  # first
     p = 0
     while p < n:
         if p < full and p % SKIP_BLOCK == 0 and skip[p // SKIP_BLOCK]:
