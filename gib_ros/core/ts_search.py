@@ -441,6 +441,8 @@ def cone_apex(c, floor, cap, total):
             change[j] = -1.0
             lowest = min(lowest, points[j])
             j += 1
+    if n == 0:
+        return np.nan                  # no cell: nothing holds it
     goal = total - 1e-15 * max(abs(total), 1.0)
     if f0 >= goal:                     # f(a) = f0 up to the lowest breakpoint
         return lowest

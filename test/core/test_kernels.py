@@ -57,7 +57,9 @@ def test_the_volume_is_summed_to_about_one_rounding(seed, n, spread, film_share,
 @given(st.integers(0, 2**31 - 1), st.integers(1, 400), st.floats(0.0, 0.2), st.booleans())
 def test_cone_apex_gives_the_exact_volume(seed, n, cap_share, ties):
     """On areas of up to 400 cells, with many equal breakpoints (``ties``: c on a mm grid,
-    caps at the floor), which the selection's partition must keep together."""
+    caps at the floor), which the selection's partition must keep together; an area of no
+    cell holds nothing (nan)."""
+    assert math.isnan(ts_search.cone_apex(np.zeros(0), np.zeros(0), np.zeros(0), 1e-3))
     rng = np.random.default_rng(seed)
     c = rng.uniform(0.0, 0.05, n)
     floor = rng.uniform(0.0, 0.01, n)
