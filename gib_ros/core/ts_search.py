@@ -42,6 +42,15 @@ def _distance(ax, ay, bx, by):
     return math.sqrt(dx * dx + dy * dy)
 
 
+#: Potentials closer than this, relative to max(1 m, |phi|), are one level: the round-off of
+#: the potential (:func:`level_tolerance`). A vertex candidate must also stand more than this
+#: above the means of its neighbours (eqs. 2, 3): on a plane face the potential equals them
+#: but for round-off, which alone made 3 to 14 of the 1,984 inside cells of a tilted plane
+#: candidates (so a symmetric pile's mirror cells could differ, and a round-off of 1e-17 m
+#: made the paper's model take another collapse a few frames later).
+LEVEL_TOLERANCE = 1e-9
+
+
 @njit
 def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_rim, rim_top,
                          busy):
@@ -49,9 +58,10 @@ def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_r
     ``min_height``; the rest can be neither): returns (the vertex candidates, the steep
     cells) as cell indices. Steep: falls to an 8-neighbour more steeply than ``limit`` (m of
     drop per cell of distance, ``inv_dist`` (8) the inverse distances in cells). Candidate
-    (eqs. 2 and 3): phi above the mean of its two x neighbours and of its two y neighbours,
-    h > ``min_apex``, a rim cell below ``rim_top`` m, not ``busy``. ``nb`` (n, 8): neighbour
-    indices, a wall the cell itself."""
+    (eqs. 2 and 3): phi above the mean of its two x neighbours and of its two y neighbours by
+    more than LEVEL_TOLERANCE (relative to max(1 m, |phi|)), h > ``min_apex``, a rim cell
+    below ``rim_top`` m, not ``busy``. ``nb`` (n, 8): neighbour indices, a wall the cell
+    itself."""
     count = 0
     n_steep = 0
     cand = np.empty(h.size, dtype=np.int64)
@@ -68,9 +78,10 @@ def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_r
         if worst > limit:
             steep[n_steep] = i
             n_steep += 1
+        above = p - LEVEL_TOLERANCE * max(1.0, abs(p))    # clear of the round-off
         if (h[i] > min_apex and not busy[i]
-                and p > 0.5 * (phi[nb[i, 0]] + phi[nb[i, 1]])
-                and p > 0.5 * (phi[nb[i, 2]] + phi[nb[i, 3]])
+                and above > 0.5 * (phi[nb[i, 0]] + phi[nb[i, 1]])
+                and above > 0.5 * (phi[nb[i, 2]] + phi[nb[i, 3]])
                 and (not is_rim[i] or h[i] < rim_top)):
             cand[count] = i
             count += 1
@@ -138,12 +149,13 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
 
 @njit(inline="always")
 def level_tolerance(z) -> float:
-    """Heights (m) closer than this count as one level (round-off of the potential)."""
+    """Heights (m) closer than this count as one level (round-off of the potential):
+    LEVEL_TOLERANCE times the largest of 1 m and |z|."""
     top = 1.0
     for v in z:
         if abs(v) > top:
             top = abs(v)
-    return 1e-9 * top
+    return LEVEL_TOLERANCE * top
 
 
 @njit(inline="always")

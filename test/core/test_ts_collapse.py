@@ -49,6 +49,29 @@ def test_steep_cells_are_those_falling_faster_than_tan_theta_over_the_octile_fac
         assert got.size == int(steep)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(0.05, 0.5), st.floats(0.0, 1.0))
+def test_no_cell_of_a_plane_face_is_a_vertex_candidate_whatever_the_round_off(
+        sx, sy, base, curve):
+    """Eqs. 2 and 3 ask a candidate to stand above the mean of its neighbours; on a plane
+    the potential equals them but for round-off, which made some inside cells of a tilted
+    plane candidates and not their mirror images. No inside cell of a plane is one (a
+    wall reads as the cell itself, so a rim cell may be); a cap bent down across y
+    (``curve`` > 0: a ridge along x) still has no candidate inside, the x means being
+    exact, while a dome (bent both ways) has its top."""
+    scene = square_scene()
+    ts, cells = scene.collapse, scene.container.cells
+    x, y = cells.xc, cells.yc
+    inside = np.all(ts._nb[:, :4] != np.arange(cells.n)[:, None], axis=1)
+    plane = base + sx * x + sy * y + 0.2
+    ridge = plane - curve * 40.0 * y * y
+    for h in (plane, ridge):
+        assert not ts.candidates(h, h)[inside].any()
+    dome = 0.3 - 40.0 * (x * x + y * y)
+    top = ts.candidates(dome, dome)
+    assert top[inside].sum() >= 1 and top[int(np.argmax(dome))]
+
+
 @settings(max_examples=60, deadline=None)
 @given(c=st.lists(st.floats(-1.0, 1.0), min_size=1, max_size=12), data=st.data())
 def test_apex_solves_the_volume_exactly_or_says_it_cannot(c, data):
