@@ -658,12 +658,11 @@ def _wake_cells(mode, where, h, snap, b, phi, nb, opp, thr, tol, mark, lists, st
     # material (no donor), with both those that are both
     skip_unchanged = mode == WAKE_CHANGED or mode == WAKE_CHANGED_OR_UNSTABLE
     skip_empty = mode == WAKE_UNSTABLE or mode == WAKE_CHANGED_OR_UNSTABLE
-    bits = h.view(np.uint64)
     full = n - n % SKIP_BLOCK if mode != WAKE_GIVEN else 0
     skip = np.empty(full // SKIP_BLOCK, dtype=np.bool_)   # in a pass of its own, so that
     for q in range(skip.size):                            # its tests are vectorized
         start = q * SKIP_BLOCK
-        skip[q] = ((not skip_empty or block_all_zero(bits, start))       # the cheaper
+        skip[q] = ((not skip_empty or block_all_zero(h, start))       # the cheaper
                    and (not skip_unchanged or block_all_equal(h, snap, start)))  # first
     p = 0
     while p < n:

@@ -7,7 +7,8 @@ These helpers test a whole block of SKIP_BLOCK cells in a loop without branches,
 compiler turns into vector instructions (about a tenth of a nanosecond a cell here, where
 the passes' own loops take one or more), so a pass can jump over blocks that are all zero
 or unchanged and do exactly what it did before on the others: its result is the same to
-the bit (a sum skips only +0.0 terms; a comparison skips only equal cells).
+the bit (a sum skips only zero terms, and adding +0.0 or -0.0 changes no bit of a
+sum; a comparison skips only equal cells).
 
 Each is inlined into its caller (``inline="always"``): a call that takes arrays would
 otherwise update their reference counts, about 25 ns, more than a block's test. Its
@@ -18,7 +19,6 @@ load their old machine code until their own files change or the cache is cleared
 """
 from __future__ import annotations
 
-import numpy as np
 
 from .compiled import njit
 
@@ -27,13 +27,15 @@ SKIP_BLOCK = 64
 
 
 @njit(inline="always")
-def block_all_zero(bits, start):
-    """True when the SKIP_BLOCK cells from ``start`` of the float64 vector whose bits
-    (``a.view(np.uint64)``) are ``bits`` are all +0.0 (a -0.0 or a NaN is not)."""
-    acc = np.uint64(0)
+def block_all_zero(a, start):
+    """True when the SKIP_BLOCK cells from ``start`` of ``a`` all compare equal to 0.0
+    (+0.0 or -0.0: a term that changes no sum; a NaN is not zero). A float comparison,
+    not a test of the bits: a ``view`` of the array made each kernel that used it take
+    0.2 s longer to compile."""
+    nonzero = 0
     for j in range(SKIP_BLOCK):
-        acc |= bits[start + j]
-    return acc == 0
+        nonzero += a[start + j] != 0.0
+    return nonzero == 0
 
 
 @njit(inline="always")

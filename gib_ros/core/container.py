@@ -199,17 +199,16 @@ def _height_sum(h):
     about one rounding of the result whatever the number of cells (a plain running sum
     can lose up to n of them, numpy's pairwise sum about log2 n), so the volume checks
     see the rounding of the moves themselves, not of the sum; and one compiled call costs
-    a third of numpy's sum on a small pan. Blocks of cells that are all +0.0 add nothing
+    a third of numpy's sum on a small pan. Blocks of cells that are all zero add nothing
     and are skipped (:mod:`gib_ros.core.cell_blocks`): the sum is the same to the bit, and
     a pile in a large pan costs what its cells cost (the scaling benchmark's 8,492-cell
     pan around its pile: 1.8 us a call, was 9.2)."""
     s = 0.0
     c = 0.0
     n = h.size
-    bits = h.view(np.uint64)
     full = n - n % SKIP_BLOCK
     for start in range(0, full, SKIP_BLOCK):
-        if not block_all_zero(bits, start):
+        if not block_all_zero(h, start):
             s, c = _neumaier(h, start, start + SKIP_BLOCK, s, c)
     s, c = _neumaier(h, full, n, s, c)
     return s + c
