@@ -19,10 +19,9 @@ load their old machine code until their own files change or the cache is cleared
 """
 from __future__ import annotations
 
-
 from .compiled import njit
 
-#: Cells a block holds (a power of two; the tests below unroll over it).
+#: Cells a block holds (the tests below loop over a whole block).
 SKIP_BLOCK = 64
 
 
