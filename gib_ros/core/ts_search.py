@@ -51,6 +51,12 @@ def _distance(ax, ay, bx, by):
 LEVEL_TOLERANCE = 1e-9
 
 
+@njit(inline="always")
+def round_off(z):
+    """The round-off (m) of a potential of size ``z`` (m): LEVEL_TOLERANCE of max(1 m, |z|)."""
+    return LEVEL_TOLERANCE * max(1.0, abs(z))
+
+
 @njit
 def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_rim, rim_top,
                          busy):
@@ -78,7 +84,7 @@ def steep_and_candidates(phi, h, nb, inv_dist, limit, min_height, min_apex, is_r
         if worst > limit:
             steep[n_steep] = i
             n_steep += 1
-        above = p - LEVEL_TOLERANCE * max(1.0, abs(p))    # clear of the round-off
+        above = p - round_off(p)         # clear of the potential's round-off
         if (h[i] > min_apex and not busy[i]
                 and above > 0.5 * (phi[nb[i, 0]] + phi[nb[i, 1]])
                 and above > 0.5 * (phi[nb[i, 2]] + phi[nb[i, 3]])
@@ -149,13 +155,13 @@ def within(idx, radius, marked, x, y, rows, cols, ny, nx, dx):
 
 @njit(inline="always")
 def level_tolerance(z) -> float:
-    """Heights (m) closer than this count as one level (round-off of the potential):
-    LEVEL_TOLERANCE times the largest of 1 m and |z|."""
-    top = 1.0
+    """Heights (m) closer than this count as one level: the :func:`round_off` of the
+    largest |z|."""
+    top = 0.0
     for v in z:
         if abs(v) > top:
             top = abs(v)
-    return LEVEL_TOLERANCE * top
+    return round_off(top)
 
 
 @njit(inline="always")
