@@ -297,9 +297,11 @@ def _frame(h, b, phi, nb, dist, thr, drop, opp, via, blocked, any_blocked, brim,
     0.
 
     In/out: h (n,), the awake list (``lists[state[0]]`` of ``state[1]`` cells, stamped
-    ``state[2]`` in ``mark``), ``snap`` (heights as this stage left them). ``brim`` (n,):
-    the height (m) above which a cell pours over the wall (inf where it cannot); a cell
-    at its brim is a sink: it takes any inflow, and what rises above the brim leaves.
+    ``state[2]`` in ``mark``), ``state[3]`` (the cells visited: each substep run adds
+    the cells on its list, its receivers included), ``snap`` (heights as this stage left
+    them). ``brim`` (n,): the height (m) above which a cell pours over the wall (inf
+    where it cannot); a cell at its brim is a sink: it takes any inflow, and what rises
+    above the brim leaves.
     ``drop``: the bottom's steepest drop across an offset (m, from :func:`_thresholds`);
     ``via`` (:data:`_VIA`) the offsets a knight move passes over, looked at when
     ``any_blocked``. Scratch: phi (n,) (h + b, filled at the start and kept with h: one
@@ -585,6 +587,7 @@ def _frame(h, b, phi, nb, dist, thr, drop, opp, via, blocked, any_blocked, brim,
                     if (mark[j] != epoch + 1 and j != i and h[j] > 0.0
                             and phi[j] - phi_i - thr[opp[o]] > tol):
                         n2 = add(j, epoch + 1, 1 - cur, n2)
+        listed = count                   # the cells this substep visited
         cur = 1 - cur
         count = n2
         epoch += 1
@@ -592,6 +595,7 @@ def _frame(h, b, phi, nb, dist, thr, drop, opp, via, blocked, any_blocked, brim,
             break
         nsub += 1
         t += tau
+        state[3] += listed
     if waiting:
         clock[0] = max(0.0, avail - t)
     elif count > 0:                    # held by blocked cells: keep up to one substep's time
@@ -719,7 +723,8 @@ class AvalancheState:
     def __init__(self, n: int):
         self.mark = np.zeros(n, dtype=np.int64)
         self.lists = np.zeros((2, n), dtype=np.int32)           # cell indices
-        self.counters = np.array([0, 0, 1], dtype=np.int64)    # list in use, count, epoch
+        # list in use, count, epoch, visits (cells listed in the substeps run so far)
+        self.counters = np.array([0, 0, 1, 0], dtype=np.int64)
         self.snap = np.zeros(n)
         self.snap_valid = False           # the heights this stage last left, once it ran
         self.b = _read_only(np.zeros(n))  # the tilted bottom (m), shared, never written
@@ -743,6 +748,13 @@ class AvalancheState:
     def n_awake(self) -> int:
         """How many cells the next substep visits."""
         return int(self.counters[1])
+
+    @property
+    def visits(self) -> int:
+        """Cell-substeps so far: every substep run adds the cells it visited (those listed
+        awake and the receivers it added), the stage's work (the large-pan benchmark's cost
+        per cell-substep)."""
+        return int(self.counters[3])
 
     @property
     def settled(self) -> bool:
@@ -910,6 +922,11 @@ class Avalanche:
     def settled(self) -> bool:
         """True when every cell sleeps (own state)."""
         return self.state.settled
+
+    @property
+    def visits(self) -> int:
+        """Cell-substeps run so far (own state, :attr:`AvalancheState.visits`)."""
+        return self.state.visits
 
     def awake(self, state=None) -> np.ndarray:
         """Indices of the awake cells (a copy, in list order)."""

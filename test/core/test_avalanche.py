@@ -302,20 +302,26 @@ def test_after_every_frame_the_donor_of_every_pair_over_threshold_is_awake(
             break
 
 
+def _centre_spike():
+    """A 1 cm spike at the centre of a level 21-cell square: (an Avalanche started on it,
+    the heights, the spike's cell, the first substep's length in s)."""
+    cont = square(21)
+    av = Avalanche(cont, TAN)
+    h = np.zeros(cont.cells.n)
+    centre = int(np.argmin(np.hypot(cont.cells.x, cont.cells.y)))
+    h[centre] = 0.01
+    av.start(h)
+    tau = COURANT * cont.resolution / (av.speed_coefficient * math.sqrt(9.80665 * 0.01))
+    return av, h, centre, tau
+
+
 def test_a_cell_that_only_received_does_not_wake_its_neighbours():
     """After one substep of a spike on a level pan, the spike (it gave) and its 8 nearest
     neighbours (they received) are awake, and nothing further out: a receiver's neighbours'
     drops towards it only fell, so they cannot start to give to it, and the bare cells a
     knight move away have no pair over threshold towards the spike."""
-    cont = square(21)
-    cells = cont.cells
-    av = Avalanche(cont, TAN)
-    h = np.zeros(cells.n)
-    centre = int(np.argmin(np.hypot(cells.x, cells.y)))
-    h[centre] = 0.01
-    av.start(h)
-    dx = cont.resolution
-    tau = COURANT * dx / (av.speed_coefficient * math.sqrt(9.80665 * 0.01))
+    av, h, centre, tau = _centre_spike()
+    cells = av.container.cells
     assert av.step(h, 1.5 * tau) > 0.0 and av.substeps == 1
     ring = set(cells.stencil[:, centre].tolist()) | {centre}
     assert set(av.awake().tolist()) == ring
@@ -681,3 +687,26 @@ def test_thresholds_are_the_largest_stable_drop_against_true_horizontal(roll, pi
 def test_bad_avalanche_parameters_are_refused_by_name(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Avalanche(square(4), **kwargs)
+
+
+def test_visits_count_the_cells_each_substep_listed():
+    """``visits`` adds the cells each substep ran on: those listed awake at its start and the
+    receivers it put on the list (on a level pan every receiver's height rises). Frames of
+    at most one substep let each frame's count be checked; a settled field adds nothing."""
+    av, h, _, tau = _centre_spike()
+    assert av.visits == 0
+    av.step(h, 1.5 * tau)
+    assert av.substeps == 1 and av.visits == 9     # the spike and the 8 it gave to
+    checked = 0
+    for _ in range(400):
+        listed, before, visits = set(av.awake().tolist()), h.copy(), av.visits
+        av.step(h, 0.6 * tau)                      # shorter than any substep: 0 or 1
+        assert av.substeps <= 1
+        rose = set(np.flatnonzero(h > before).tolist())
+        assert av.visits - visits == (len(listed | rose) if av.substeps else 0)
+        checked += av.substeps
+        if av.settled:
+            break
+    assert av.settled and checked >= 5
+    visits = av.visits
+    assert av.step(h, 1 / 60) == 0.0 and av.visits == visits
