@@ -20,7 +20,8 @@ The fixed model is a :class:`Scene`; the changing state a :class:`SimState`; one
   :mod:`gib_ros.core.collapse_models`
 * materials: :mod:`gib_ros.core.material`; scenes: :mod:`gib_ros.core.scene`; the state:
   :mod:`gib_ros.core.state`; the frame: :mod:`gib_ros.core.step`; the facade:
-  :mod:`gib_ros.core.simulator`
+  :mod:`gib_ros.core.simulator`; the stages' wall time (profiling):
+  :mod:`gib_ros.core.stage_clock`
 * the compiled kernels' options: :mod:`gib_ros.core.compiled`; compiling (or loading) them
   before the first frame: :mod:`gib_ros.core.warmup`
 """
@@ -33,13 +34,15 @@ from .gravity import (gravity_from_quaternion, quaternion_from_tilt, tilt_angle_
 from .material import Material, load_material_presets, material_from
 from .scene import Scene, validate_heights
 from .simulator import Simulator
+from .stage_clock import STAGES, StageClock
 from .state import SimState, carry_state
 from .step import step
 from .warmup import warm_up
 
 __all__ = [
-    "COLLAPSE_MODELS", "CollapseEvent", "Container", "Material", "Scene", "SceneError",
-    "SimState", "Simulator", "SpillEvent", "StepResult", "carry_state", "gravity_from_quaternion",
-    "load_material_presets", "material_from", "quaternion_from_tilt", "regular_polygon", "step",
-    "tilt_angle_deg", "tilt_from_gravity", "unit_gravity", "validate_heights", "warm_up",
+    "COLLAPSE_MODELS", "CollapseEvent", "Container", "Material", "STAGES", "Scene",
+    "SceneError", "SimState", "Simulator", "SpillEvent", "StageClock", "StepResult",
+    "carry_state", "gravity_from_quaternion", "load_material_presets", "material_from",
+    "quaternion_from_tilt", "regular_polygon", "step", "tilt_angle_deg", "tilt_from_gravity",
+    "unit_gravity", "validate_heights", "warm_up",
 ]

@@ -36,7 +36,8 @@ class SimState:
     heights are written; ``avalanche``: the avalanche stage's awake cells and thresholds
     (:class:`gib_ros.core.avalanche.AvalancheState`), None when the scene has no avalanche;
     ``tool``: the tool's pose (None: lifted out), where it was left and the cells it blocks
-    (:class:`gib_ros.core.tool.ToolState`).
+    (:class:`gib_ros.core.tool.ToolState`); ``stage_clock``: None, or a
+    :class:`gib_ros.core.stage_clock.StageClock` that frames add their stages' wall time to.
     """
 
     h: np.ndarray
@@ -56,6 +57,7 @@ class SimState:
     #: m^3 in the container when the state settled (what an idle frame reports without
     #: summing the cells again)
     rest_volume: float = 0.0
+    stage_clock: object = None
 
     @classmethod
     def initial(cls, scene, heights=None) -> "SimState":
@@ -75,7 +77,8 @@ class SimState:
         """An independent copy: stepping either one leaves the other as it was."""
         return replace(self, h=self.h.copy(), collapse=self.collapse.copy(),
                        avalanche=None if self.avalanche is None else self.avalanche.copy(),
-                       tool=None if self.tool is None else self.tool.copy())
+                       tool=None if self.tool is None else self.tool.copy(),
+                       stage_clock=None if self.stage_clock is None else self.stage_clock.copy())
 
     def volume(self, container) -> float:
         """GIB volume in the container (m^3), eq. 1."""

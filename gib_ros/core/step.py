@@ -75,10 +75,15 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     their own (avalanche off) take one pass a frame of dt, as the paper does."""
     g, dt = frame_inputs(gravity, dt, orientation)
     container = scene.container
+    clock = state.stage_clock
+    if clock is not None:
+        clock.start_frame()
     if g is not None and state.orientation.differs_from(g):
         state.orientation = orient(g, container.cells)      # 1. orient
         state.settled = False
         state.slide_jammed = False
+        if clock is not None:
+            clock.lap("orient")
     state.time += dt
     state.frame += 1
     if state.settled:
@@ -116,15 +121,25 @@ def step(scene, state, gravity=None, dt: float = DEFAULT_DT, orientation=None) -
     total.volume = state.rest_volume = state.volume(container)
     if state.settled:
         state.pending_s = 0.0
+    if clock is not None:
+        clock.lap("settle")
     return total
 
 
 def _subframe(scene, state, dt: float) -> StepResult:
     """The tool stage and stages 2 to 6 over ``dt`` seconds."""
     container = scene.container
+    clock = state.stage_clock
+    if clock is not None:
+        clock.passes += 1
+        clock.lap("settle")          # what came before the pass: the frame's own work
     tool = _move_tool(scene, state)                                              # tool
     blocked = tool.blocked
+    if clock is not None:
+        clock.lap("tool")
     slid, slide_poured = slide_stage(scene, state, dt, blocked)                  # 2. slide
+    if clock is not None:
+        clock.lap("slide")
     o = state.orientation
     collapse = scene.collapse.step(state.h, FrameContext(                        # 3. collapse
         b=o.b, b_slope=o.b_slope, tan_repose=scene.material.tan_repose,
@@ -133,8 +148,14 @@ def _subframe(scene, state, dt: float) -> StepResult:
     busy = collapse.busy_area
     if blocked is not None:
         busy = blocked if busy is None else (busy | blocked)
+    if clock is not None:
+        clock.lap("collapse")
     avalanche, poured = avalanche_stage(scene, state, dt, busy)                  # 4. avalanche
+    if clock is not None:
+        clock.lap("avalanche")
     spilled = pour_stage(scene, state) + tool.spilled + poured + slide_poured    # 5. pour
+    if clock is not None:
+        clock.lap("pour")
     moved = slid + collapse.moved + avalanche + tool.moved
     if collapse.moved + avalanche + tool.moved > 0.0 or spilled > 0.0:   # heights changed:
         state.slide_jammed = False                                       # it may slide
