@@ -29,6 +29,17 @@ counted); ``moving_fraction``: the share of frames in which something moved
 wall times; ``rest_s``: when the GIB came to rest under the held tilt (s simulated; None:
 not within the run); ``shape_s`` (with ``shape``, else None): the simulated time from which
 every frame's field is within SHAPE_TOLERANCE (L1 / its volume) of the run's final field.
+
+Where the time goes (a :class:`gib_ros.core.StageClock` on the run's state): ``stage_ms``,
+each stage's mean wall time a frame (ms); ``cell_substeps``, the avalanche's visits (each
+substep adds the cells on its list, :attr:`gib_ros.core.avalanche.AvalancheState.visits`);
+``ns_per_cell_substep``, the avalanche stage's wall time over them. And the floor of the
+machine: ``sweep_ns_per_cell``, what one compiled look at a cell's 16 pairs costs (their
+excess over the threshold, and whether one is over the tolerance; timed on the run's
+largest awake list, in cell order: the least any avalanche substep must do for each cell
+it visits), and ``floor_frames_per_s``, the frames over ``cell_substeps`` such looks: the
+frame rate an avalanche could reach with the same substeps and active region if a
+substep cost that one look a cell and the frame nothing else.
 """
 from __future__ import annotations
 
@@ -37,7 +48,8 @@ import time
 
 import numpy as np
 
-from ..core import Simulator, gravity_from_quaternion, quaternion_from_tilt, warm_up
+from ..core import Simulator, StageClock, gravity_from_quaternion, quaternion_from_tilt, warm_up
+from ..core.compiled import njit
 from ..eval import scenes
 
 CELLS = 256
@@ -56,6 +68,39 @@ SHAPE_TOLERANCE = 0.01
 def _simulator(cells: int) -> Simulator:
     """The scene of the module docstring on a pan of ``cells`` across."""
     return Simulator({**scenes.square_pan(SIDE, cells, wall_height=WALL_HEIGHT), "initial": HEAP})
+
+
+@njit
+def _pair_sweep(cells, nb, phi, thr, tol):
+    """One look at the pairs of each of ``cells``: the largest excess phi_i - phi_k - T_o
+    over its neighbours k = nb[i, o]; returns how many have one over ``tol`` (the floor of
+    an avalanche substep, module docstring)."""
+    over = 0
+    for p in range(cells.shape[0]):
+        i = cells[p]
+        phi_i = phi[i]
+        most = 0.0
+        for o in range(nb.shape[1]):
+            most = max(most, phi_i - phi[nb[i, o]] - thr[o])
+        over += most > tol
+    return over
+
+
+def _sweep_ns_per_cell(cells, nb, phi, thr, tol, min_s: float = 0.05) -> float:
+    """The best of three timings (ns a cell) of :func:`_pair_sweep` over ``cells``, each
+    repeating it for at least ``min_s`` seconds."""
+    _pair_sweep(cells, nb, phi, thr, tol)            # compiled (or loaded) before timing
+    best = np.inf
+    for _ in range(3):
+        reps, t0 = 0, time.perf_counter()
+        while True:
+            _pair_sweep(cells, nb, phi, thr, tol)
+            reps += 1
+            took = time.perf_counter() - t0
+            if took >= min_s:
+                break
+        best = min(best, took / reps)
+    return 1e9 * best / max(1, cells.shape[0])
 
 
 def _shape_s(cells: int, gravities, final: np.ndarray) -> float:
@@ -84,6 +129,8 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
     cells = CELLS if cells is None else cells
     warm_up()
     sim = _simulator(cells)
+    clock = sim.state.stage_clock = StageClock()
+    kernel, widest = sim.scene.avalanche, None       # the largest awake list and its phi
     n_cells = sim.container.n_cells
     tilt = sim.material.friction_angle_deg + TILT_PAST_FRICTION_DEG
     n_ramp = int(round(RAMP_S / DT))
@@ -101,12 +148,19 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
             rest_s = (k + 1) * DT
         av = sim.state.avalanche
         awake.append(0 if av is None else av.n_awake)
+        if awake[-1] > (0 if widest is None else widest[0].shape[0]):
+            widest = (np.sort(kernel.awake(av)), sim.state.h + av.b, av.thr.copy())
         if trace is not None:
             trace.append({"t_s": (k + 1) * DT, "ms": 1e3 * frame_s[-1], "awake": awake[-1],
                           "substeps": sim.scene.avalanche.substeps,
                           "collapse": bool(res.collapsed_volume > 0.0
                                            or sim.state.collapse.busy)})
     seconds = float(np.sum(frame_s))
+    visits = 0 if sim.state.avalanche is None else sim.state.avalanche.visits
+    sweep_ns = (None if widest is None else
+                _sweep_ns_per_cell(widest[0].astype(np.int64), np.ascontiguousarray(
+                    sim.container.cells.flow_stencil.T, dtype=np.int32), widest[1],
+                    widest[2], kernel.tolerance))
     out = {"cells": n_cells, "model": "default", "frames": frames, "seconds": seconds,
            "frames_per_s": frames / seconds,
            "p99_frame_ms": 1e3 * float(np.percentile(frame_s, 99)),
@@ -115,7 +169,13 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
            "moving_fraction": moving / frames,
            "spilled_fraction": sim.spilled / sim.initial_volume, "tilt_deg": tilt,
            "rest_s": rest_s,
-           "shape_s": _shape_s(cells, gravities, np.array(sim.heights)) if shape else None}
+           "shape_s": _shape_s(cells, gravities, np.array(sim.heights)) if shape else None,
+           "stage_ms": clock.mean_ms(), "cell_substeps": visits,
+           "ns_per_cell_substep": (1e9 * clock.seconds["avalanche"] / visits if visits
+                                   else None),
+           "sweep_ns_per_cell": sweep_ns,
+           "floor_frames_per_s": (frames / (1e-9 * sweep_ns * visits) if visits and sweep_ns
+                                  else None)}
     if log:
         log(f"large pan {n_cells} cells, heap sliding at {tilt:.0f} deg: "
             f"{out['frames_per_s']:.1f} frames/s over {frames} frames (p99 "
@@ -127,6 +187,12 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
                else f"still moving after {frames * DT:.1f} s")
             + (f", within {100 * SHAPE_TOLERANCE:g} % of its final shape after "
                f"{out['shape_s']:.2f} s" if shape else ""))
+        log("  ms a frame by stage: " + ", ".join(f"{k} {v:.2f}"
+                                                  for k, v in out["stage_ms"].items()))
+        if out["floor_frames_per_s"] is not None:
+            log(f"  avalanche: {visits} cell-substeps, {out['ns_per_cell_substep']:.0f} ns "
+                f"each; one look at a cell's 16 pairs {sweep_ns:.1f} ns: at that alone "
+                f"{out['floor_frames_per_s']:.0f} frames/s")
     return out
 
 

@@ -2,6 +2,7 @@
 import json
 import math
 
+import numpy as np
 import pytest
 
 from gib_ros.bench import cli
@@ -61,6 +62,27 @@ def test_large_pan_figures(monkeypatch, capsys):
     assert 0.0 < r["p99_frame_ms"] <= r["max_frame_ms"] <= 1e3 * r["seconds"]
     assert r["rest_s"] is None                           # 0.5 s: the heap still slides
     assert r["shape_s"] is None                          # not asked for
+    from gib_ros.core import STAGES                      # where the time went
+    assert tuple(r["stage_ms"]) == STAGES and r["stage_ms"]["avalanche"] > 0.0
+    assert sum(r["stage_ms"].values()) <= 1e3 * r["seconds"] / r["frames"]
+    assert r["cell_substeps"] > 0 and r["ns_per_cell_substep"] > 0.0
+    assert r["sweep_ns_per_cell"] > 0.0
+    assert r["floor_frames_per_s"] == pytest.approx(
+        r["frames"] / (1e-9 * r["sweep_ns_per_cell"] * r["cell_substeps"]))
+
+
+def test_the_floor_sweep_finds_the_cells_with_a_pair_over_threshold():
+    """The large pan's floor (one look at each listed cell's pairs) does the look: it counts
+    the listed cells with an excess phi_i - phi_k - T_o over the tolerance, as numpy does."""
+    from gib_ros.bench.large_pan import _pair_sweep
+    rng = np.random.default_rng(3)
+    n, k = 500, 16
+    nb = rng.integers(0, n, size=(n, k)).astype(np.int32)
+    phi, thr = rng.random(n), rng.random(k) * 0.5
+    cells = rng.choice(n, 200, replace=False).astype(np.int64)
+    excess = (phi[cells, None] - phi[nb[cells]] - thr[None, :]).max(axis=1)
+    for tol in (0.0, 0.1, 0.4):
+        assert _pair_sweep(cells, nb, phi, thr, tol) == int(np.count_nonzero(excess > tol))
 
 
 def test_large_pan_held_until_the_gib_rests():
