@@ -5,14 +5,15 @@ Off by default: a state's ``stage_clock`` is None and the frame only tests that.
 ``sim.state.stage_clock``) and every frame adds the wall seconds of its stages
 (:mod:`gib_ros.core.step`) to :attr:`StageClock.seconds`:
 
-* ``orient``: the new gravity's tilted bottom (§II.A), when it changed;
+* ``orient``: the new gravity's tilted bottom (§II.B), when it changed;
 * ``tool``, ``slide`` (§II.B), ``collapse`` (the model, §II.C or §III), ``avalanche``, ``pour``:
   the stages of each pass, summed over the passes;
 * ``settle``: the rest of a pass (whether the state settled, its events) and of the frame
   (the volume sum).
 
 A frame that does no pass (the state settled, a frame shorter than a pass, a pan tipped
-over) adds nothing but the frame count. Timing costs two clock reads a stage.
+over) adds the frame count and, if gravity changed, ``orient``. Timing costs one clock
+read a stage.
 """
 from __future__ import annotations
 
