@@ -158,9 +158,8 @@ def large_pan(quick: bool = False, cells: int | None = None, log=None, trace=Non
     seconds = float(np.sum(frame_s))
     visits = 0 if sim.state.avalanche is None else sim.state.avalanche.visits
     sweep_ns = (None if widest is None else
-                _sweep_ns_per_cell(widest[0].astype(np.int64), np.ascontiguousarray(
-                    sim.container.cells.flow_stencil.T, dtype=np.int32), widest[1],
-                    widest[2], kernel.tolerance))
+                _sweep_ns_per_cell(widest[0].astype(np.int64), kernel.neighbours, widest[1],
+                                   widest[2], kernel.tolerance))
     out = {"cells": n_cells, "model": "default", "frames": frames, "seconds": seconds,
            "frames_per_s": frames / seconds,
            "p99_frame_ms": 1e3 * float(np.percentile(frame_s, 99)),

@@ -903,6 +903,15 @@ class Avalanche:
         return self._st(state).b.copy()
 
     @property
+    def neighbours(self) -> np.ndarray:
+        """(n, 16) int32: the neighbour cell of each cell at each offset of
+        ``FLOW_OFFSETS`` (the cell itself at a wall): a read-only view of the table the
+        kernel reads."""
+        view = self._nb.view()
+        view.setflags(write=False)
+        return view
+
+    @property
     def tolerance(self) -> float:
         """The excess (m) below which a pair counts as settled: SETTLE_TOLERANCE * dx."""
         return SETTLE_TOLERANCE * self.dx

@@ -24,8 +24,7 @@ def test_off_by_default():
 
 @pytest.mark.parametrize("model", ["ts", "local"])
 def test_timing_changes_no_result(model):
-    plain, timed = Simulator({**PILE, "collapse_model": model}), \
-        Simulator({**PILE, "collapse_model": model})
+    plain, timed = (Simulator({**PILE, "collapse_model": model}) for _ in range(2))
     timed.state.stage_clock = StageClock()
     _run(plain, 40)
     _run(timed, 40)
